@@ -1,0 +1,131 @@
+"""Typed failures and the codes they map to, in one place.
+
+Two families, as in Nav2's planner server:
+
+* ``RequestError``: the request cannot be run at all (bad JSON, unknown planner,
+  malformed map, too large, server busy). Transports turn these into 4xx/503
+  replies with an ``{"error": {"code", "message", "details"}}`` body.
+* ``PlanningFailure``: the request was run and planning failed (start occupied,
+  no path, timeout, ...). The engine turns these into a normal result whose
+  ``status`` carries the code, so a client handles every planning outcome alike.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Any, ClassVar
+
+
+class PlanStatus(StrEnum):
+    """Outcome of one planning call (cf. OMPL PlannerStatus, Nav2 error codes)."""
+
+    SUCCEEDED = "SUCCEEDED"
+    START_OUTSIDE_MAP = "START_OUTSIDE_MAP"
+    GOAL_OUTSIDE_MAP = "GOAL_OUTSIDE_MAP"
+    START_OCCUPIED = "START_OCCUPIED"
+    GOAL_OCCUPIED = "GOAL_OCCUPIED"
+    NO_VALID_PATH = "NO_VALID_PATH"
+    TIMEOUT = "TIMEOUT"
+    CANCELED = "CANCELED"
+
+
+class ErrorCode(StrEnum):
+    """Why a request could not be run."""
+
+    INVALID_REQUEST = "INVALID_REQUEST"
+    INVALID_PLANNER = "INVALID_PLANNER"
+    INVALID_MAP = "INVALID_MAP"
+    MAP_NOT_FOUND = "MAP_NOT_FOUND"
+    MAP_TOO_LARGE = "MAP_TOO_LARGE"
+    PAYLOAD_TOO_LARGE = "PAYLOAD_TOO_LARGE"
+    BUSY = "BUSY"
+    INTERNAL = "INTERNAL"
+
+
+class RequestError(Exception):
+    """A request that cannot be run; carries its wire code and HTTP status."""
+
+    code: ClassVar[ErrorCode] = ErrorCode.INVALID_REQUEST
+    http_status: ClassVar[int] = 422
+
+    def __init__(self, message: str, details: Any = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.details = details
+
+    def to_body(self) -> dict[str, Any]:
+        return {"error": {"code": self.code.value, "message": self.message, "details": self.details}}
+
+
+class InvalidRequest(RequestError):
+    code = ErrorCode.INVALID_REQUEST
+    http_status = 422
+
+
+class InvalidPlanner(RequestError):
+    code = ErrorCode.INVALID_PLANNER
+    http_status = 404
+
+
+class InvalidMap(RequestError):
+    code = ErrorCode.INVALID_MAP
+    http_status = 422
+
+
+class MapNotFound(RequestError):
+    code = ErrorCode.MAP_NOT_FOUND
+    http_status = 404
+
+
+class MapTooLarge(RequestError):
+    code = ErrorCode.MAP_TOO_LARGE
+    http_status = 413
+
+
+class PayloadTooLarge(RequestError):
+    code = ErrorCode.PAYLOAD_TOO_LARGE
+    http_status = 413
+
+
+class Busy(RequestError):
+    code = ErrorCode.BUSY
+    http_status = 503
+
+
+class PlanningFailure(Exception):
+    """Planning ran and failed; ``status`` is what the result reports."""
+
+    status: ClassVar[PlanStatus]
+
+    def __init__(self, message: str, *, expanded: int = 0) -> None:
+        super().__init__(message)
+        self.message = message
+        self.expanded = expanded
+
+
+class StartOutsideMap(PlanningFailure):
+    status = PlanStatus.START_OUTSIDE_MAP
+
+
+class GoalOutsideMap(PlanningFailure):
+    status = PlanStatus.GOAL_OUTSIDE_MAP
+
+
+class StartOccupied(PlanningFailure):
+    status = PlanStatus.START_OCCUPIED
+
+
+class GoalOccupied(PlanningFailure):
+    status = PlanStatus.GOAL_OCCUPIED
+
+
+class NoValidPath(PlanningFailure):
+    status = PlanStatus.NO_VALID_PATH
+
+
+class PlannerTimedOut(PlanningFailure):
+    status = PlanStatus.TIMEOUT
+
+
+class PlanCanceled(PlanningFailure):
+    status = PlanStatus.CANCELED

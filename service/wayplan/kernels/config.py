@@ -1,0 +1,22 @@
+"""Compiler options and status codes shared by every kernel."""
+
+# cache: compiled code persists across processes (NUMBA_CACHE_DIR); nogil: a
+# thread pool runs kernels on both cores at once.
+JIT = {"cache": True, "nogil": True}
+
+# Kernel return codes.
+RUNNING = 0  # budget spent, call again
+FOUND = 1  # goal reached
+EXHAUSTED = 2  # nothing left to expand: no path
+
+# Diagonal-move rules (a diagonal step between two orthogonal neighbours).
+DIAGONAL_ALWAYS = 0  # always allowed, even between two blocked cells
+DIAGONAL_AT_MOST_ONE_BLOCKED = 1  # allowed unless both side cells are blocked
+DIAGONAL_NO_CORNER_CUTTING = 2  # only if both side cells are free (Moving AI)
+
+# Heuristics.
+H_ZERO = 0
+H_OCTILE = 1
+H_EUCLIDEAN = 2
+H_MANHATTAN = 3
+H_CHEBYSHEV = 4

@@ -1,0 +1,1 @@
+"""Map decoding, in one place: wire map specs -> Grid or Graph."""

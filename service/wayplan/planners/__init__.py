@@ -1,0 +1,3 @@
+"""Planner plugins. Each module registers itself; add a module here to add a planner."""
+
+from wayplan.planners import astar, dfs, grassfire  # noqa: F401

@@ -1,0 +1,92 @@
+"""What every planner gets and gives: a problem, a termination rule and an output.
+
+Problem, planner, stop rule and outcome are separate things (as in OMPL): the
+engine builds the problem and the termination rule; a planner only searches.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wayplan.errors import PlanCanceled, PlannerTimedOut
+from wayplan.graph import Graph
+from wayplan.grid import MAX_TRAVERSABLE, Grid
+
+
+@dataclass(frozen=True, slots=True)
+class GridProblem:
+    """A start and goal cell on a grid; ``traversable`` already includes inflation and
+    the unknown-cell rule, and both endpoints are known to be traversable."""
+
+    grid: Grid
+    traversable: np.ndarray  # bool, (height, width)
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    cost_scale: float = 1.0
+
+    def step_factor(self) -> np.ndarray:
+        """Per-cell multiplier of the length of a step into that cell (>= 1)."""
+        costs = np.minimum(self.grid.cost, MAX_TRAVERSABLE).astype(np.float64)
+        # Unknown cells (when allowed) cost like free ones.
+        costs[self.grid.cost > MAX_TRAVERSABLE] = 0.0
+        return 1.0 + self.cost_scale * costs / MAX_TRAVERSABLE
+
+
+@dataclass(frozen=True, slots=True)
+class GraphProblem:
+    graph: Graph
+    start: int  # node index
+    goal: int
+
+
+Problem = GridProblem | GraphProblem
+
+
+@dataclass(slots=True)
+class Termination:
+    """When a search must stop: a wall-clock deadline, an expansion budget, or a
+    cancellation from the transport (client gone, shutdown). Checked between
+    kernel slices, so a stop takes effect within one slice (~a millisecond)."""
+
+    deadline: float  # time.monotonic() seconds
+    max_expansions: int
+    cancel: threading.Event | None = None
+    on_progress: Callable[[int], None] | None = None
+    # Expansions a kernel runs between checks; small enough to stop promptly.
+    slice_expansions: int = 65_536
+
+    @classmethod
+    def after(cls, deadline_ms: float, max_expansions: int, **kwargs: Any) -> Termination:
+        return cls(time.monotonic() + deadline_ms / 1000.0, max_expansions, **kwargs)
+
+    def next_slice(self, expanded: int) -> int:
+        """Raise if the search must stop now; otherwise how many expansions it may run."""
+        if self.cancel is not None and self.cancel.is_set():
+            raise PlanCanceled("planning was canceled", expanded=expanded)
+        if expanded >= self.max_expansions:
+            raise PlannerTimedOut(
+                f"expansion budget of {self.max_expansions} reached", expanded=expanded
+            )
+        if time.monotonic() >= self.deadline:
+            raise PlannerTimedOut("deadline reached before a path was found", expanded=expanded)
+        if self.on_progress is not None and expanded:
+            self.on_progress(expanded)
+        return min(self.slice_expansions, self.max_expansions - expanded)
+
+
+@dataclass(slots=True)
+class PlannerOutput:
+    """A found path. Failures are raised as ``PlanningFailure`` subclasses instead."""
+
+    expanded: int
+    cells: np.ndarray | None = None  # (k, 2) int [x, y], grids
+    nodes: list[int] | None = None  # node indices, graphs
+    cost: float | None = None  # None: the engine computes it from the path
+    field: np.ndarray | None = None  # optional per-cell field (grassfire distances)
+    extras: dict[str, Any] = field(default_factory=dict)

@@ -1,0 +1,108 @@
+"""Turning a GridProblem into the padded flat arrays the kernels read, and back."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from wayplan.errors import NoValidPath
+from wayplan.kernels import config as kc
+from wayplan.kernels.neighbours import neighbour_table
+from wayplan.planners.base import GridProblem, Termination
+from wayplan.planners.registry import PlannerOptions
+
+
+class DiagonalRule(StrEnum):
+    always = "always"
+    at_most_one_blocked = "at_most_one_blocked"
+    no_corner_cutting = "no_corner_cutting"
+
+
+DIAGONAL_CODES = {
+    DiagonalRule.always: kc.DIAGONAL_ALWAYS,
+    DiagonalRule.at_most_one_blocked: kc.DIAGONAL_AT_MOST_ONE_BLOCKED,
+    DiagonalRule.no_corner_cutting: kc.DIAGONAL_NO_CORNER_CUTTING,
+}
+
+
+class GridMoveOptions(PlannerOptions):
+    """How a robot may step between cells."""
+
+    connectivity: Literal[4, 8] = Field(8, description="4: orthogonal steps only; 8: diagonals")
+    diagonal: DiagonalRule = Field(
+        DiagonalRule.no_corner_cutting,
+        description="when a diagonal step is allowed; no_corner_cutting is the Moving AI rule "
+        "and keeps the robot off obstacle corners",
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class PaddedGrid:
+    width: int  # padded width = map width + 2
+    passable: np.ndarray  # uint8 flat
+    offsets: np.ndarray
+    lengths: np.ndarray
+    side_a: np.ndarray
+    side_b: np.ndarray
+    diagonal_rule: int
+    start: int
+    goal: int
+
+    @classmethod
+    def build(cls, problem: GridProblem, moves: GridMoveOptions) -> PaddedGrid:
+        h, w = problem.traversable.shape
+        padded = np.zeros((h + 2, w + 2), dtype=np.uint8)
+        padded[1:-1, 1:-1] = problem.traversable
+        offsets, lengths, side_a, side_b = neighbour_table(w + 2, moves.connectivity)
+        return cls(
+            w + 2,
+            padded.ravel(),
+            offsets,
+            lengths,
+            side_a,
+            side_b,
+            DIAGONAL_CODES[moves.diagonal],
+            cls._index(w + 2, problem.start),
+            cls._index(w + 2, problem.goal),
+        )
+
+    @property
+    def size(self) -> int:
+        return int(self.passable.size)
+
+    @staticmethod
+    def _index(padded_width: int, cell: tuple[int, int]) -> int:
+        return (cell[1] + 1) * padded_width + (cell[0] + 1)
+
+    def pad_values(self, values: np.ndarray) -> np.ndarray:
+        """A per-cell array laid out like ``passable`` (border zero)."""
+        h, w = values.shape
+        out = np.zeros((h + 2, w + 2), dtype=values.dtype)
+        out[1:-1, 1:-1] = values
+        return out.ravel()
+
+    def to_cells(self, indices: np.ndarray) -> np.ndarray:
+        """Padded flat indices -> (k, 2) array of [x, y] map cells."""
+        indices = np.asarray(indices, dtype=np.int64)
+        return np.column_stack([indices % self.width - 1, indices // self.width - 1])
+
+    def unpad_field(self, values: np.ndarray) -> np.ndarray:
+        return values.reshape(-1, self.width)[1:-1, 1:-1]
+
+
+def run_sliced(step: Callable[[int], int], expanded: Callable[[], int],
+               termination: Termination, what: str) -> None:
+    """Call a resumable kernel slice until it finishes, checking the stop rule between
+    slices. Raises NoValidPath when the kernel ran out of cells to expand."""
+    while True:
+        status = step(termination.next_slice(expanded()))
+        if status == kc.FOUND:
+            return
+        if status == kc.EXHAUSTED:
+            raise NoValidPath(f"{what}: the goal is not reachable from the start",
+                              expanded=expanded())
