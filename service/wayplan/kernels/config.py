@@ -1,4 +1,4 @@
-"""Compiler options and status codes shared by every kernel."""
+"""Compiler options and codes shared by every kernel."""
 
 # cache: compiled code persists across processes (NUMBA_CACHE_DIR); nogil: a
 # thread pool runs kernels on both cores at once.
@@ -8,6 +8,13 @@ JIT = {"cache": True, "nogil": True}
 RUNNING = 0  # budget spent, call again
 FOUND = 1  # goal reached
 EXHAUSTED = 2  # nothing left to expand: no path
+
+# Padded cell codes: 0..252 is the traversal cost of entering the cell. A search
+# owns its padded copy and marks expanded cells CLOSED in it, so one byte load
+# per neighbour answers "blocked or done?". BLOCKED marks obstacles, unknown
+# space that is not allowed, and the one-cell border.
+CLOSED = 254
+BLOCKED = 255
 
 # Diagonal-move rules (a diagonal step between two orthogonal neighbours).
 DIAGONAL_ALWAYS = 0  # always allowed, even between two blocked cells

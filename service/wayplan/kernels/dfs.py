@@ -5,12 +5,12 @@ State slots: ``state[0]`` stack size, ``state[1]`` expansions so far.
 
 from numba import njit
 
-from wayplan.kernels.config import EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 
 @njit(**JIT)
-def dfs_slice(passable, offsets, side_a, side_b, diagonal_rule, goal, visited, parent, stack,
+def dfs_slice(cells, offsets, side_a, side_b, diagonal_rule, goal, visited, parent, stack,
               state, budget):
     size = state[0]
     expanded = state[1]
@@ -34,9 +34,9 @@ def dfs_slice(passable, offsets, side_a, side_b, diagonal_rule, goal, visited, p
         for j in range(moves):
             k = moves - 1 - j
             nxt = cell + offsets[k]
-            if passable[nxt] == 0 or visited[nxt] != 0:
+            if cells[nxt] == BLOCKED or visited[nxt] != 0:
                 continue
-            if not move_allowed(passable, cell, k, side_a, side_b, diagonal_rule):
+            if not move_allowed(cells, cell, k, side_a, side_b, diagonal_rule):
                 continue
             visited[nxt] = 1
             parent[nxt] = cell

@@ -1,72 +1,84 @@
-"""An indexed binary min-heap over cell ids, with decrease-key.
+"""A binary min-heap of (key, id) entries with lazy deletion.
 
-Keys live in ``f`` (indexed by cell); ties prefer the larger ``g``, which on open
-maps makes A* run straight at the goal instead of fanning out. ``pos[c]`` is the
-heap slot of cell ``c`` or -1; the heap never holds more than one entry a cell,
-so it needs no more room than the grid.
+Keys are stored in the heap itself, so sifting touches contiguous memory rather
+than per-node arrays. A node whose cost improves is pushed again; the older entry
+has the larger key, so it surfaces after the node is closed and is skipped then.
+
+Capacity is fixed up front; when it fills, ``compact`` drops the entries of
+closed nodes and duplicates, which leaves at most one entry per open node, so
+capacity = number of nodes + one expansion's pushes always suffices.
 """
 
+import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import CLOSED, JIT
 
 
 @njit(inline="always", **JIT)
-def _before(f, g, a, b):
-    fa, fb = f[a], f[b]
-    return fa < fb or (fa == fb and g[a] > g[b])
-
-
-@njit(**JIT)
-def sift_up(heap, pos, f, g, slot):
-    cell = heap[slot]
+def push(hk, hid, size, key, node):
+    slot = size
     while slot > 0:
         parent = (slot - 1) >> 1
-        other = heap[parent]
-        if not _before(f, g, cell, other):
+        if hk[parent] <= key:
             break
-        heap[slot] = other
-        pos[other] = slot
+        hk[slot] = hk[parent]
+        hid[slot] = hid[parent]
         slot = parent
-    heap[slot] = cell
-    pos[cell] = slot
+    hk[slot] = key
+    hid[slot] = node
+    return size + 1
 
 
-@njit(**JIT)
-def push_or_decrease(heap, pos, f, g, size, cell):
-    """Insert ``cell`` or move it up after its key fell; returns the new size."""
-    slot = pos[cell]
-    if slot < 0:
-        heap[size] = cell
-        pos[cell] = size
-        sift_up(heap, pos, f, g, size)
-        return size + 1
-    sift_up(heap, pos, f, g, slot)
-    return size
-
-
-@njit(**JIT)
-def pop(heap, pos, f, g, size):
-    """Remove and return the best cell; the caller's size becomes ``size - 1``."""
-    top = heap[0]
-    pos[top] = -1
-    size -= 1
-    if size == 0:
-        return top
-    cell = heap[size]
-    slot = 0
+@njit(inline="always", **JIT)
+def sift_down(hk, hid, slot, size):
+    key = hk[slot]
+    node = hid[slot]
     while True:
         child = 2 * slot + 1
         if child >= size:
             break
-        right = child + 1
-        if right < size and _before(f, g, heap[right], heap[child]):
-            child = right
-        if not _before(f, g, heap[child], cell):
+        if child + 1 < size and hk[child + 1] < hk[child]:
+            child += 1
+        if hk[child] >= key:
             break
-        heap[slot] = heap[child]
-        pos[heap[slot]] = slot
+        hk[slot] = hk[child]
+        hid[slot] = hid[child]
         slot = child
-    heap[slot] = cell
-    pos[cell] = slot
-    return top
+    hk[slot] = key
+    hid[slot] = node
+
+
+@njit(inline="always", **JIT)
+def pop(hk, hid, size):
+    """Remove the best entry; returns (node, new size)."""
+    node = hid[0]
+    size -= 1
+    if size > 0:
+        hk[0] = hk[size]
+        hid[0] = hid[size]
+        sift_down(hk, hid, 0, size)
+    return node, size
+
+
+@njit(**JIT)
+def compact(hk, hid, size, cells):
+    """Keep the best entry of each node not yet CLOSED in ``cells`` and re-heapify.
+    Rare (only when the heap is full), so its scratch array is allocated here."""
+    seen = np.zeros(cells.shape[0], dtype=np.int64)
+    kept = 0
+    for i in range(size):
+        node = hid[i]
+        if cells[node] == CLOSED:
+            continue
+        j = seen[node] - 1
+        if j < 0:
+            hk[kept] = hk[i]
+            hid[kept] = node
+            kept += 1
+            seen[node] = kept
+        elif hk[i] < hk[j]:
+            hk[j] = hk[i]
+    for slot in range(kept // 2 - 1, -1, -1):
+        sift_down(hk, hid, slot, kept)
+    return kept

@@ -1,7 +1,14 @@
 """Best-first search (A*, weighted A*, Dijkstra) on padded grids and on CSR graphs.
 
-State slots: ``state[0]`` heap size, ``state[1]`` expansions so far,
-``state[2]`` the cell/node that ended the search (goal) or -1.
+State slots: ``state[0]`` heap size, ``state[1]`` expansions so far. ``g`` starts at
+infinity; a grid search marks expanded cells CLOSED in its own padded cell array,
+a graph search in a per-node ``closed`` array.
+
+Heap keys are ``g + weight * (1 + TIE_BREAK) * h``: among equal f the node nearer the
+goal (larger g) comes first, which on open maps sends A* straight at the goal. It
+makes the search weighted A* with epsilon 1 + 2**-40, so a path can exceed the
+optimum by at most 1e-12 relative (far below the scenarios' printed precision).
+With a consistent heuristic a node is never reopened.
 """
 
 import math
@@ -10,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from wayplan.kernels.config import (
+    CLOSED,
     EXHAUSTED,
     FOUND,
     H_CHEBYSHEV,
@@ -19,16 +27,17 @@ from wayplan.kernels.config import (
     JIT,
     RUNNING,
 )
-from wayplan.kernels.heap import pop, push_or_decrease
+from wayplan.kernels.heap import compact, pop, push
 from wayplan.kernels.neighbours import move_allowed
 
 _SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
+TIE_BREAK = 2.0**-40
 
 
 @njit(inline="always", **JIT)
-def grid_heuristic(kind, cell, padded_width, goal_x, goal_y):
-    dx = abs(cell % padded_width - goal_x)
-    dy = abs(cell // padded_width - goal_y)
+def grid_heuristic(kind, dx, dy):
+    dx = abs(dx)
+    dy = abs(dy)
     if kind == H_OCTILE:
         return max(dx, dy) + _SQRT2_MINUS_1 * min(dx, dy)
     if kind == H_EUCLIDEAN:
@@ -41,26 +50,21 @@ def grid_heuristic(kind, cell, padded_width, goal_x, goal_y):
 
 
 @njit(**JIT)
-def grid_search_start(start, g, f, heap, pos, state, weight, kind, padded_width, goal):
-    """Seed the open list with ``start``; ``goal < 0`` searches the whole component."""
+def search_start(start, key, g, parent, hk, hid, state):
     g[start] = 0.0
-    if goal >= 0:
-        f[start] = weight * grid_heuristic(
-            kind, start, padded_width, goal % padded_width, goal // padded_width
-        )
-    else:
-        f[start] = 0.0
-    state[0] = push_or_decrease(heap, pos, f, g, 0, start)
+    parent[start] = -1
+    state[0] = push(hk, hid, 0, key, start)
     state[1] = 0
-    state[2] = -1
 
 
 @njit(**JIT)
 def grid_search_slice(
-    passable,  # uint8, padded flat grid, 1 where a cell may be entered
-    factor,  # float64, per-cell multiplier of a step into it
+    cells,  # uint8 padded flat grid: entry cost 0..252, BLOCKED, or CLOSED (written here)
+    cost_per_unit,  # cost_scale / 252: a step into cost c is length * (1 + c * this)
     padded_width,
     offsets,
+    move_dx,
+    move_dy,
     lengths,
     side_a,
     side_b,
@@ -69,105 +73,102 @@ def grid_search_slice(
     weight,  # epsilon: f = g + weight * h
     kind,  # heuristic code
     g,
-    f,
     parent,
-    closed,
-    heap,
-    pos,
+    hk,
+    hid,
     state,
     budget,
 ):
     size = state[0]
     expanded = state[1]
+    capacity = hid.shape[0]
     goal_x = goal % padded_width if goal >= 0 else 0
     goal_y = goal // padded_width if goal >= 0 else 0
     use_h = goal >= 0 and kind != 0 and weight > 0.0
+    h_weight = weight * (1.0 + TIE_BREAK)
     moves = offsets.shape[0]
     steps = 0
-    status = RUNNING
     while True:
         if size == 0:
-            status = EXHAUSTED
-            break
+            state[0] = 0
+            state[1] = expanded
+            return EXHAUSTED
         if steps >= budget:
             break
-        cell = pop(heap, pos, f, g, size)
-        size -= 1
-        closed[cell] = 1
+        cell, size = pop(hk, hid, size)
+        if cells[cell] == CLOSED:
+            continue  # an older entry of a node already expanded
+        cells[cell] = CLOSED
         expanded += 1
         steps += 1
         if cell == goal:
-            state[2] = cell
-            status = FOUND
-            break
+            state[0] = size
+            state[1] = expanded
+            return FOUND
+        if size + moves > capacity:
+            size = compact(hk, hid, size, cells)
         g_cell = g[cell]
+        cy = cell // padded_width
+        cx = cell - cy * padded_width - goal_x
+        cy -= goal_y
         for k in range(moves):
             nxt = cell + offsets[k]
-            if passable[nxt] == 0 or closed[nxt] != 0:
+            c = cells[nxt]
+            if c >= CLOSED:
+                continue  # blocked or already expanded
+            if not move_allowed(cells, cell, k, side_a, side_b, diagonal_rule):
                 continue
-            if not move_allowed(passable, cell, k, side_a, side_b, diagonal_rule):
-                continue
-            g_new = g_cell + lengths[k] * factor[nxt]
+            g_new = g_cell + lengths[k] * (1.0 + c * cost_per_unit)
             if g_new < g[nxt]:
                 g[nxt] = g_new
                 parent[nxt] = cell
+                key = g_new
                 if use_h:
-                    f[nxt] = g_new + weight * grid_heuristic(
-                        kind, nxt, padded_width, goal_x, goal_y
-                    )
-                else:
-                    f[nxt] = g_new
-                size = push_or_decrease(heap, pos, f, g, size, nxt)
+                    key += h_weight * grid_heuristic(kind, cx + move_dx[k], cy + move_dy[k])
+                size = push(hk, hid, size, key, nxt)
     state[0] = size
     state[1] = expanded
-    return status
+    return RUNNING
 
 
 @njit(**JIT)
-def graph_search_start(start, g, f, heap, pos, state, h):
-    g[start] = 0.0
-    f[start] = h[start]
-    state[0] = push_or_decrease(heap, pos, f, g, 0, start)
-    state[1] = 0
-    state[2] = -1
-
-
-@njit(**JIT)
-def graph_search_slice(indptr, indices, weights, goal, h, g, f, parent, closed, heap, pos,
-                       state, budget):
-    """A* on a CSR graph; ``h`` is a precomputed (consistent) heuristic per node."""
+def graph_search_slice(indptr, indices, weights, goal, h, g, parent, closed, hk, hid, state,
+                       budget):
+    """A* on a CSR graph; ``h`` is a precomputed (consistent) heuristic per node.
+    The heap has one slot per edge (+1), so it never needs compacting."""
     size = state[0]
     expanded = state[1]
     steps = 0
-    status = RUNNING
     while True:
         if size == 0:
-            status = EXHAUSTED
-            break
+            state[0] = 0
+            state[1] = expanded
+            return EXHAUSTED
         if steps >= budget:
             break
-        node = pop(heap, pos, f, g, size)
-        size -= 1
+        node, size = pop(hk, hid, size)
+        if closed[node]:
+            continue
         closed[node] = 1
         expanded += 1
         steps += 1
         if node == goal:
-            state[2] = node
-            status = FOUND
-            break
+            state[0] = size
+            state[1] = expanded
+            return FOUND
+        g_node = g[node]
         for e in range(indptr[node], indptr[node + 1]):
             nxt = indices[e]
-            if closed[nxt] != 0:
+            if closed[nxt]:
                 continue
-            g_new = g[node] + weights[e]
+            g_new = g_node + weights[e]
             if g_new < g[nxt]:
                 g[nxt] = g_new
                 parent[nxt] = node
-                f[nxt] = g_new + h[nxt]
-                size = push_or_decrease(heap, pos, f, g, size, nxt)
+                size = push(hk, hid, size, g_new + h[nxt] * (1.0 + TIE_BREAK), nxt)
     state[0] = size
     state[1] = expanded
-    return status
+    return RUNNING
 
 
 @njit(**JIT)
@@ -182,13 +183,11 @@ def trace_parents(parent, goal, out):
     return n
 
 
-def empty_search_arrays(n: int):
-    """Fresh per-call buffers for a search over ``n`` cells or nodes."""
-    g = np.full(n, np.inf)
-    f = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.uint8)
-    heap = np.empty(n, dtype=np.int64)
-    pos = np.full(n, -1, dtype=np.int64)
-    state = np.zeros(3, dtype=np.int64)
-    return g, f, parent, closed, heap, pos, state
+def search_buffers(nodes: int, heap_capacity: int):
+    """Fresh per-call buffers; ``parent`` is written before it is read."""
+    g = np.full(nodes, np.inf)
+    parent = np.empty(nodes, dtype=np.int64)
+    hk = np.empty(heap_capacity, dtype=np.float64)
+    hid = np.empty(heap_capacity, dtype=np.int64)
+    state = np.zeros(2, dtype=np.int64)
+    return g, parent, hk, hid, state

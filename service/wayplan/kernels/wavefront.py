@@ -5,12 +5,12 @@ State slots: ``state[0]`` queue head, ``state[1]`` queue tail (cells queued).
 
 from numba import njit
 
-from wayplan.kernels.config import EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 
 @njit(**JIT)
-def wavefront_slice(passable, offsets, side_a, side_b, diagonal_rule, stop_at, dist, queue,
+def wavefront_slice(cells, offsets, side_a, side_b, diagonal_rule, stop_at, dist, queue,
                     state, budget):
     """Grow the wavefront by up to ``budget`` cells; stops as soon as ``stop_at`` (the
     start, or -1 for the whole map) has its distance: every nearer ring is then done."""
@@ -33,9 +33,9 @@ def wavefront_slice(passable, offsets, side_a, side_b, diagonal_rule, stop_at, d
         d = dist[cell] + 1
         for k in range(moves):
             nxt = cell + offsets[k]
-            if passable[nxt] == 0 or dist[nxt] >= 0:
+            if cells[nxt] == BLOCKED or dist[nxt] >= 0:
                 continue
-            if not move_allowed(passable, cell, k, side_a, side_b, diagonal_rule):
+            if not move_allowed(cells, cell, k, side_a, side_b, diagonal_rule):
                 continue
             dist[nxt] = d
             queue[tail] = nxt
@@ -48,7 +48,7 @@ def wavefront_slice(passable, offsets, side_a, side_b, diagonal_rule, stop_at, d
 
 
 @njit(**JIT)
-def descend(passable, offsets, side_a, side_b, diagonal_rule, dist, start, out):
+def descend(cells, offsets, side_a, side_b, diagonal_rule, dist, start, out):
     """Follow strictly decreasing hop counts from ``start`` to the goal (distance 0).
 
     Among neighbours one hop closer it takes the first in move order, orthogonal
@@ -62,7 +62,7 @@ def descend(passable, offsets, side_a, side_b, diagonal_rule, dist, start, out):
         want = dist[cell] - 1
         for k in range(moves):
             nxt = cell + offsets[k]
-            if dist[nxt] == want and move_allowed(passable, cell, k, side_a, side_b,
+            if dist[nxt] == want and move_allowed(cells, cell, k, side_a, side_b,
                                                   diagonal_rule):
                 cell = nxt
                 break

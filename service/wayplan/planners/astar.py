@@ -9,11 +9,11 @@ from pydantic import Field, model_validator
 
 from wayplan.kernels import config as kc
 from wayplan.kernels.search import (
-    empty_search_arrays,
     graph_search_slice,
-    graph_search_start,
+    grid_heuristic,
     grid_search_slice,
-    grid_search_start,
+    search_buffers,
+    search_start,
     trace_parents,
 )
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
@@ -68,15 +68,17 @@ class DijkstraOptions(GridMoveOptions):
 def _search_grid(problem: GridProblem, options: GridMoveOptions, weight: float, kind: int,
                  termination: Termination) -> PlannerOutput:
     grid = PaddedGrid.build(problem, options)
-    factor = grid.pad_values(problem.step_factor())
-    g, f, parent, closed, heap, pos, state = empty_search_arrays(grid.size)
-    grid_search_start(grid.start, g, f, heap, pos, state, weight, kind, grid.width, grid.goal)
+    g, parent, hk, hid, state = search_buffers(grid.size, grid.size + 8)
+    start_xy = problem.start
+    goal_xy = problem.goal
+    h_start = weight * grid_heuristic(kind, start_xy[0] - goal_xy[0], start_xy[1] - goal_xy[1])
+    search_start(grid.start, h_start, g, parent, hk, hid, state)
 
     def step(budget: int) -> int:
         return grid_search_slice(
-            grid.passable, factor, grid.width, grid.offsets, grid.lengths, grid.side_a,
-            grid.side_b, grid.diagonal_rule, grid.goal, weight, kind, g, f, parent, closed,
-            heap, pos, state, budget,
+            grid.cells, grid.cost_per_unit, grid.width, grid.offsets, grid.move_dx,
+            grid.move_dy, grid.lengths, grid.side_a, grid.side_b, grid.diagonal_rule,
+            grid.goal, weight, kind, g, parent, hk, hid, state, budget,
         )
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
@@ -106,12 +108,13 @@ def admissible_graph_heuristic(problem: GraphProblem) -> np.ndarray:
 def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination
                   ) -> PlannerOutput:
     graph = problem.graph
-    g, f, parent, closed, heap, pos, state = empty_search_arrays(graph.nodes)
-    graph_search_start(problem.start, g, f, heap, pos, state, h)
+    g, parent, hk, hid, state = search_buffers(graph.nodes, graph.indices.size + 1)
+    closed = np.zeros(graph.nodes, dtype=np.uint8)
+    search_start(problem.start, float(h[problem.start]), g, parent, hk, hid, state)
 
     def step(budget: int) -> int:
         return graph_search_slice(graph.indptr, graph.indices, graph.weights, problem.goal, h,
-                                  g, f, parent, closed, heap, pos, state, budget)
+                                  g, parent, closed, hk, hid, state, budget)
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
     chain = np.empty(graph.nodes, dtype=np.int64)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -89,4 +89,3 @@ class PlannerOutput:
     nodes: list[int] | None = None  # node indices, graphs
     cost: float | None = None  # None: the engine computes it from the path
     field: np.ndarray | None = None  # optional per-cell field (grassfire distances)
-    extras: dict[str, Any] = field(default_factory=dict)

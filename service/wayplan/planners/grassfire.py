@@ -29,7 +29,7 @@ def wavefront(grid: PaddedGrid, *, stop_at: int, termination: Termination
     state = np.array([0, 1], dtype=np.int64)
 
     def step(budget: int) -> int:
-        return wavefront_slice(grid.passable, grid.offsets, grid.side_a, grid.side_b,
+        return wavefront_slice(grid.cells, grid.offsets, grid.side_a, grid.side_b,
                                grid.diagonal_rule, stop_at, dist, queue, state, budget)
 
     run_sliced(step, lambda: int(state[0]), termination, "grassfire")
@@ -52,7 +52,7 @@ def grassfire(problem: GridProblem, options: GrassfireOptions, termination: Term
         raise NoValidPath("grassfire: the goal is not reachable from the start",
                           expanded=settled)
     out = np.empty(int(dist[grid.start]) + 1, dtype=np.int64)
-    n = descend(grid.passable, grid.offsets, grid.side_a, grid.side_b, grid.diagonal_rule,
+    n = descend(grid.cells, grid.offsets, grid.side_a, grid.side_b, grid.diagonal_rule,
                 dist, grid.start, out)
     field = grid.unpad_field(dist) if options.return_field else None
     return PlannerOutput(expanded=settled, cells=grid.to_cells(out[:n]), field=field)

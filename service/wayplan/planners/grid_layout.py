@@ -11,6 +11,8 @@ import numpy as np
 from pydantic import Field
 
 from wayplan.errors import NoValidPath
+from wayplan.grid import MAX_TRAVERSABLE
+from wayplan.kernels.layout import padded_cells
 from wayplan.kernels import config as kc
 from wayplan.kernels.neighbours import neighbour_table
 from wayplan.planners.base import GridProblem, Termination
@@ -43,9 +45,15 @@ class GridMoveOptions(PlannerOptions):
 
 @dataclass(frozen=True, slots=True)
 class PaddedGrid:
+    """The kernels' view of a problem: one flat uint8 array of entry costs with BLOCKED
+    for every cell the robot may not enter and for a one-cell border."""
+
     width: int  # padded width = map width + 2
-    passable: np.ndarray  # uint8 flat
+    cells: np.ndarray  # uint8 flat, 0..252 entry cost or BLOCKED
+    cost_per_unit: float  # cost_scale / 252
     offsets: np.ndarray
+    move_dx: np.ndarray
+    move_dy: np.ndarray
     lengths: np.ndarray
     side_a: np.ndarray
     side_b: np.ndarray
@@ -56,13 +64,16 @@ class PaddedGrid:
     @classmethod
     def build(cls, problem: GridProblem, moves: GridMoveOptions) -> PaddedGrid:
         h, w = problem.traversable.shape
-        padded = np.zeros((h + 2, w + 2), dtype=np.uint8)
-        padded[1:-1, 1:-1] = problem.traversable
-        offsets, lengths, side_a, side_b = neighbour_table(w + 2, moves.connectivity)
+        offsets, move_dx, move_dy, lengths, side_a, side_b = neighbour_table(
+            w + 2, moves.connectivity
+        )
         return cls(
             w + 2,
-            padded.ravel(),
+            padded_cells(problem.traversable, problem.grid.cost),
+            problem.cost_scale / MAX_TRAVERSABLE,
             offsets,
+            move_dx,
+            move_dy,
             lengths,
             side_a,
             side_b,
@@ -73,18 +84,11 @@ class PaddedGrid:
 
     @property
     def size(self) -> int:
-        return int(self.passable.size)
+        return int(self.cells.size)
 
     @staticmethod
     def _index(padded_width: int, cell: tuple[int, int]) -> int:
         return (cell[1] + 1) * padded_width + (cell[0] + 1)
-
-    def pad_values(self, values: np.ndarray) -> np.ndarray:
-        """A per-cell array laid out like ``passable`` (border zero)."""
-        h, w = values.shape
-        out = np.zeros((h + 2, w + 2), dtype=values.dtype)
-        out[1:-1, 1:-1] = values
-        return out.ravel()
 
     def to_cells(self, indices: np.ndarray) -> np.ndarray:
         """Padded flat indices -> (k, 2) array of [x, y] map cells."""

@@ -1,0 +1,5 @@
+import sys
+
+from wayplan.cli import main
+
+sys.exit(main())

@@ -1,0 +1,165 @@
+"""The ``wayplan`` command: plan from files, list planners, run the service."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from pydantic import ValidationError
+
+from wayplan.errors import PlanStatus, RequestError
+
+
+def _pair(text: str, kind: type) -> tuple:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected X,Y, got {text!r}")
+    try:
+        return kind(parts[0]), kind(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two numbers X,Y, got {text!r}") from None
+
+
+def _option(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value  # a bare word such as octile or no_corner_cutting
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wayplan", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    plan = commands.add_parser("plan", help="plan a path on a map file")
+    plan.add_argument("--map", required=True, metavar="FILE",
+                      help="map_server YAML, Moving AI .map, PGM/PNG image or map JSON")
+    plan.add_argument("--start", type=lambda t: _pair(t, float), metavar="X,Y",
+                      help="start in metres (map frame)")
+    plan.add_argument("--goal", type=lambda t: _pair(t, float), metavar="X,Y")
+    plan.add_argument("--start-cell", type=lambda t: _pair(t, int), metavar="X,Y")
+    plan.add_argument("--goal-cell", type=lambda t: _pair(t, int), metavar="X,Y")
+    plan.add_argument("--planner", default="astar")
+    plan.add_argument("--option", type=_option, action="append", default=[],
+                      metavar="KEY=VALUE", help="planner option (repeatable)")
+    plan.add_argument("--deadline-ms", type=float)
+    plan.add_argument("--tolerance", type=float, default=0.0, metavar="M")
+    plan.add_argument("--radius", type=float, default=0.0, metavar="M", help="robot radius")
+    plan.add_argument("--allow-unknown", action="store_true")
+    plan.add_argument("--json", action="store_true", help="print the result model as JSON")
+
+    commands.add_parser("planners", help="list planners with their options")
+
+    serve = commands.add_parser("serve", help="run the HTTP and Zenoh service")
+    serve.add_argument("--host")
+    serve.add_argument("--port", type=int)
+    serve.add_argument("--no-zenoh", action="store_true", help="HTTP only")
+    return parser
+
+
+def _point(args: argparse.Namespace, which: str) -> dict:
+    world, cell = getattr(args, which), getattr(args, f"{which}_cell")
+    if (world is None) == (cell is None):
+        raise SystemExit(f"wayplan plan: give exactly one of --{which} or --{which}-cell")
+    return {"x": world[0], "y": world[1]} if world else {"cell": list(cell)}
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from wayplan import maps
+    from wayplan.engine import Engine
+    from wayplan.models import PlanRequest
+    from wayplan.settings import WayplanSettings
+
+    engine = Engine(WayplanSettings())
+    try:
+        request = PlanRequest.model_validate({
+            "map": maps.load_map_file(args.map),
+            "start": _point(args, "start"),
+            "goal": _point(args, "goal"),
+            "planner": args.planner,
+            "options": dict(args.option),
+            "robot": {"radius": args.radius},
+            "tolerance": args.tolerance,
+            "allow_unknown": args.allow_unknown,
+            "deadline_ms": args.deadline_ms,
+        })
+        result = engine.plan(request)
+    except ValidationError as exc:
+        print(f"wayplan plan: invalid request:\n{exc}", file=sys.stderr)
+        return 2
+    except RequestError as exc:
+        print(f"wayplan plan: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(result.model_dump_json(indent=2))
+    else:
+        print(f"status:   {result.status}")
+        if result.message:
+            print(f"message:  {result.message}")
+        if result.status == PlanStatus.SUCCEEDED:
+            print(f"cost:     {result.cost:.6g}")
+            print(f"length:   {result.length_m:.3f} m" if result.length_m is not None else "")
+            print(f"steps:    {max(0, len(result.path.poses) - 1)}")
+        print(f"expanded: {result.expanded}")
+        print(f"time:     {result.planning_time_ms:.2f} ms")
+    return 0 if result.status == PlanStatus.SUCCEEDED else 1
+
+
+def _planners() -> int:
+    from wayplan.engine import Engine
+    from wayplan.settings import WayplanSettings
+
+    for info in Engine(WayplanSettings()).planners():
+        print(f"{info.name}  [{', '.join(info.map_kinds)}]")
+        print(f"    {info.description}")
+        for name, prop in info.options_schema.get("properties", {}).items():
+            default = prop.get("default")
+            choices = _choices(info.options_schema, prop)
+            bounds = "".join(
+                f" {sym}{prop[key]}" for key, sym in
+                (("minimum", ">="), ("maximum", "<="), ("exclusiveMinimum", ">"))
+                if key in prop
+            )
+            print(f"    --option {name}={default}{choices}{bounds}")
+    return 0
+
+
+def _choices(schema: dict, prop: dict) -> str:
+    ref = prop.get("$ref") or next((p.get("$ref") for p in prop.get("allOf", [])), None)
+    values = prop.get("enum")
+    if ref:
+        values = schema.get("$defs", {}).get(ref.rsplit("/", 1)[-1], {}).get("enum")
+    return f"  (one of {', '.join(map(str, values))})" if values else ""
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from wayplan.server import serve
+    from wayplan.settings import WayplanSettings
+
+    overrides: dict[str, Any] = {}
+    if args.host:
+        overrides["host"] = args.host
+    if args.port is not None:
+        overrides["port"] = args.port
+    if args.no_zenoh:
+        overrides["zenoh_enabled"] = False
+    serve(WayplanSettings(**overrides))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "plan":
+        return _plan(args)
+    if args.command == "planners":
+        return _planners()
+    return _serve(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Map files on disk -> wire map specs, for the CLI. Decoding stays in ``decode_map``.
+
+The file is turned into the same spec a client would send, so a map loaded
+from disk goes through exactly the checks a map sent over the wire does.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from pydantic import TypeAdapter, ValidationError
+
+from wayplan.errors import InvalidMap
+from wayplan.maps.map_server import parse_yaml
+from wayplan.models import ImageMap, MapOrigin, MapServerMap, MapSpec, MovingAIMap, OccupancyGridMap
+
+_SPEC_ADAPTER: TypeAdapter[MapSpec] = TypeAdapter(MapSpec)
+EXTENSIONS = (".yaml", ".yml", ".map", ".pgm", ".png", ".json")
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise InvalidMap(f"map file {str(path)!r} does not exist", {"path": str(path)}) from None
+    except OSError as exc:
+        raise InvalidMap(
+            f"map file {str(path)!r} could not be read ({exc.strerror or exc})", {"path": str(path)}
+        ) from None
+
+
+def _text(path: Path) -> str:
+    try:
+        return _read(path).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidMap(f"map file {str(path)!r} is not UTF-8 text ({exc})", {"path": str(path)}) from None
+
+
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
+def _map_server(path: Path) -> MapServerMap:
+    text = _text(path)
+    params = parse_yaml(text)
+    if params.image is None:
+        raise InvalidMap(
+            f"map_server YAML {str(path)!r}: 'image' is missing", {"path": str(path), "field": "image"}
+        )
+    image = Path(params.image)
+    if not image.is_absolute():  # map_server resolves it against the YAML's folder
+        image = path.parent / image
+    return MapServerMap(kind="map_server", yaml=text, image=_b64(_read(image)))
+
+
+def _yaw(orientation: dict[str, Any]) -> float:
+    """Yaw of a quaternion (rotation about z), as tf2's getYaw."""
+    x, y, z, w = (float(orientation.get(k, 1.0 if k == "w" else 0.0)) for k in "xyzw")
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _ros_occupancy_grid(doc: dict[str, Any]) -> OccupancyGridMap:
+    """A ``nav_msgs/OccupancyGrid`` message dumped as JSON (``info`` + ``data``)."""
+    try:
+        info = doc["info"]
+        pose = info.get("origin", {})
+        position, orientation = pose.get("position", {}), pose.get("orientation", {})
+        return OccupancyGridMap(
+            kind="occupancy_grid",
+            width=info["width"],
+            height=info["height"],
+            resolution=info["resolution"],
+            origin=MapOrigin(
+                x=position.get("x", 0.0), y=position.get("y", 0.0), yaw=_yaw(orientation)
+            ),
+            data=doc["data"],
+        )
+    except KeyError as exc:
+        raise InvalidMap(
+            f"OccupancyGrid JSON lacks {exc.args[0]!r}", {"field": str(exc.args[0])}
+        ) from None
+    except (AttributeError, TypeError, ValueError) as exc:  # ValidationError is a ValueError
+        details = exc.errors(include_url=False) if isinstance(exc, ValidationError) else None
+        raise InvalidMap(f"OccupancyGrid JSON is malformed: {exc}", details) from None
+
+
+def _json(path: Path) -> MapSpec:
+    try:
+        doc = json.loads(_text(path))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise InvalidMap(f"map file {str(path)!r} is not valid JSON ({exc})", {"path": str(path)}) from None
+    if isinstance(doc, dict) and "kind" not in doc and "info" in doc and "data" in doc:
+        return _ros_occupancy_grid(doc)
+    try:
+        return _SPEC_ADAPTER.validate_python(doc)
+    except ValidationError as exc:
+        raise InvalidMap(
+            f"map file {str(path)!r} is not a valid map spec: {exc.error_count()} error(s), "
+            f"first: {exc.errors()[0]['msg']}",
+            exc.errors(include_url=False, include_context=False),
+        ) from None
+
+
+def load_map_file(path: str | Path) -> MapSpec:
+    """Read a map file into a wire spec, choosing the format by extension.
+
+    ``.yaml``/``.yml``: map_server YAML plus the image it names (relative to the
+    YAML's folder); ``.map``: Moving AI; ``.pgm``/``.png``: a bare image with the
+    ``image`` kind's defaults; ``.json``: a map spec, or a ``nav_msgs/OccupancyGrid``
+    message dump (``info`` + ``data``).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in (".yaml", ".yml"):
+        return _map_server(path)
+    if suffix == ".map":
+        return MovingAIMap(kind="movingai", text=_text(path))
+    if suffix in (".pgm", ".png"):
+        return ImageMap(kind="image", image=_b64(_read(path)))
+    if suffix == ".json":
+        return _json(path)
+    raise InvalidMap(
+        f"map file {str(path)!r} has unknown extension {suffix!r}; expected one of "
+        f"{', '.join(EXTENSIONS)}",
+        {"path": str(path)},
+    )

@@ -1,0 +1,25 @@
+"""Compile every kernel once by solving a tiny problem with every planner and option."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wayplan.graph import Graph
+from wayplan.grid import Grid
+from wayplan.planners import registry
+from wayplan.planners.base import GraphProblem, GridProblem, Termination
+
+
+def warm_every_planner() -> None:
+    cost = np.zeros((4, 4), dtype=np.uint8)
+    cost[1, 1] = 254
+    grid = Grid(cost)
+    problem = GridProblem(grid, grid.traversable(), (0, 0), (3, 3))
+    graph = Graph.from_edges([0, 1], np.zeros((2, 2)), [(0, 1, 1.0)], directed=False)
+    graph_problem = GraphProblem(graph, 0, 1)
+    for spec in registry.all_planners():
+        options = spec.options()
+        if "grid" in spec.map_kinds:
+            spec.solve(problem, options, Termination.after(60_000, 10**9))
+        if "graph" in spec.map_kinds:
+            spec.solve(graph_problem, options, Termination.after(60_000, 10**9))
