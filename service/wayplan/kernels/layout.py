@@ -1,4 +1,4 @@
-"""Building the padded flat cell array in one compiled pass."""
+"""Building the padded flat cell array the grid kernels read."""
 
 import numpy as np
 from numba import njit
@@ -9,29 +9,23 @@ MAX_TRAVERSABLE = 252
 
 
 @njit(**JIT)
-def pad_cells(traversable, cost, out):
-    """``out`` (flat, (h+2)*(w+2)) gets each traversable cell's entry cost (unknown
-    cells, when allowed, count as free) and BLOCKED elsewhere, border included."""
+def _fill(traversable, cost, out):
     h, w = cost.shape
     pw = w + 2
-    out[: pw + 1] = BLOCKED
     for y in range(h):
-        row = (y + 1) * pw
+        row = (y + 1) * pw + 1
         for x in range(w):
-            c = cost[y, x]
-            if not traversable[y, x]:
-                out[row + x + 1] = BLOCKED
-            elif c > MAX_TRAVERSABLE:
-                out[row + x + 1] = 0
-            else:
-                out[row + x + 1] = c
-        out[row + w + 1] = BLOCKED
-        out[row + w + 2] = BLOCKED
-    out[(h + 1) * pw :] = BLOCKED
+            c = np.uint32(cost[y, x])
+            t = np.uint32(traversable[y, x])
+            # Branch-free: random obstacle maps would mispredict every other branch.
+            c = c * np.uint32(c <= MAX_TRAVERSABLE)
+            out[row + x] = c * t + np.uint32(BLOCKED) * (np.uint32(1) - t)
 
 
 def padded_cells(traversable: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    """Flat ``(h+2)*(w+2)`` uint8 array: each traversable cell's entry cost (unknown
+    cells, when allowed, count as free) and BLOCKED elsewhere, border included."""
     h, w = cost.shape
-    out = np.empty((h + 2) * (w + 2), dtype=np.uint8)
-    pad_cells(traversable, cost, out)
-    return out
+    out = np.full((h + 2, w + 2), BLOCKED, dtype=np.uint8)
+    _fill(traversable, cost, out.ravel())
+    return out.ravel()

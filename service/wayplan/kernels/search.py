@@ -1,8 +1,15 @@
 """Best-first search (A*, weighted A*, Dijkstra) on padded grids and on CSR graphs.
 
-State slots: ``state[0]`` heap size, ``state[1]`` expansions so far. ``g`` starts at
-infinity; a grid search marks expanded cells CLOSED in its own padded cell array,
-a graph search in a per-node ``closed`` array.
+State slots: ``state[0]`` heap size, ``state[1]`` expansions so far. In a grid search
+``g`` starts as zeros (calloc: no pass over memory) and 0 means "not reached": every
+step costs at least 1, so only the start has g = 0 and it is expanded first. Expanded
+cells are marked CLOSED in the search's own padded cell array; a graph search uses a
+per-node ``closed`` array and ``g`` starting at infinity.
+
+A grid search keeps no parent array: ``trace_grid_path`` walks back from the goal
+to a neighbour whose g plus the step cost reproduces the cell's g exactly (the
+same floating-point expression as in the search), which saves a random 8-byte
+write per push.
 
 Heap keys are ``g + weight * (1 + TIE_BREAK) * h``: among equal f the node nearer the
 goal (larger g) comes first, which on open maps sends A* straight at the goal. It
@@ -17,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from wayplan.kernels.config import (
+    BLOCKED,
     CLOSED,
     EXHAUSTED,
     FOUND,
@@ -50,9 +58,8 @@ def grid_heuristic(kind, dx, dy):
 
 
 @njit(**JIT)
-def search_start(start, key, g, parent, hk, hid, state):
+def search_start(start, key, g, hk, hid, state):
     g[start] = 0.0
-    parent[start] = -1
     state[0] = push(hk, hid, 0, key, start)
     state[1] = 0
 
@@ -73,7 +80,6 @@ def grid_search_slice(
     weight,  # epsilon: f = g + weight * h
     kind,  # heuristic code
     g,
-    parent,
     hk,
     hid,
     state,
@@ -119,9 +125,9 @@ def grid_search_slice(
             if not move_allowed(cells, cell, k, side_a, side_b, diagonal_rule):
                 continue
             g_new = g_cell + lengths[k] * (1.0 + c * cost_per_unit)
-            if g_new < g[nxt]:
+            g_old = g[nxt]
+            if g_old == 0.0 or g_new < g_old:
                 g[nxt] = g_new
-                parent[nxt] = cell
                 key = g_new
                 if use_h:
                     key += h_weight * grid_heuristic(kind, cx + move_dx[k], cy + move_dy[k])
@@ -172,6 +178,39 @@ def graph_search_slice(indptr, indices, weights, goal, h, g, parent, closed, hk,
 
 
 @njit(**JIT)
+def trace_grid_path(cells, cost_per_unit, offsets, lengths, side_a, side_b, diagonal_rule,
+                    g, start, goal, out):
+    """Write a cheapest path goal -> start into ``out`` from the g values of a finished
+    search; ``cells`` is the untouched padded array. Returns the path length."""
+    n = 0
+    cell = goal
+    out[n] = cell
+    n += 1
+    moves = offsets.shape[0]
+    while cell != start:
+        step_cost = 1.0 + cells[cell] * cost_per_unit
+        found = -1
+        for k in range(moves):
+            prev = cell - offsets[k]
+            g_prev = g[prev]
+            if cells[prev] == BLOCKED or not (g_prev < g[cell]):
+                continue
+            if g_prev == 0.0 and prev != start:
+                continue  # never reached
+            if not move_allowed(cells, prev, k, side_a, side_b, diagonal_rule):
+                continue
+            if g_prev + lengths[k] * step_cost == g[cell]:
+                found = prev
+                break
+        if found < 0:
+            return -1  # cannot happen after a finished search; guards the loop
+        cell = found
+        out[n] = cell
+        n += 1
+    return n
+
+
+@njit(**JIT)
 def trace_parents(parent, goal, out):
     """Write the chain goal -> start into ``out``; returns its length."""
     n = 0
@@ -183,11 +222,11 @@ def trace_parents(parent, goal, out):
     return n
 
 
-def search_buffers(nodes: int, heap_capacity: int):
-    """Fresh per-call buffers; ``parent`` is written before it is read."""
-    g = np.full(nodes, np.inf)
-    parent = np.empty(nodes, dtype=np.int64)
+def search_buffers(nodes: int, heap_capacity: int, *, g_unset: float):
+    """Fresh per-call buffers: g filled with ``g_unset`` (0.0 for grids, inf for
+    graphs), an empty heap, zeroed state."""
+    g = np.zeros(nodes) if g_unset == 0.0 else np.full(nodes, g_unset)
     hk = np.empty(heap_capacity, dtype=np.float64)
     hid = np.empty(heap_capacity, dtype=np.int64)
     state = np.zeros(2, dtype=np.int64)
-    return g, parent, hk, hid, state
+    return g, hk, hid, state

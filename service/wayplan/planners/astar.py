@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from wayplan.kernels import config as kc
+from wayplan.kernels.buckets import OVERFLOW, bucket_dijkstra_slice, bucket_start
 from wayplan.kernels.search import (
     graph_search_slice,
     grid_heuristic,
     grid_search_slice,
     search_buffers,
     search_start,
+    trace_grid_path,
     trace_parents,
 )
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
@@ -68,25 +71,78 @@ class DijkstraOptions(GridMoveOptions):
 def _search_grid(problem: GridProblem, options: GridMoveOptions, weight: float, kind: int,
                  termination: Termination) -> PlannerOutput:
     grid = PaddedGrid.build(problem, options)
-    g, parent, hk, hid, state = search_buffers(grid.size, grid.size + 8)
-    start_xy = problem.start
-    goal_xy = problem.goal
-    h_start = weight * grid_heuristic(kind, start_xy[0] - goal_xy[0], start_xy[1] - goal_xy[1])
-    search_start(grid.start, h_start, g, parent, hk, hid, state)
+    work = grid.cells.copy()  # the search marks CLOSED cells in its own copy
+    g, hk, hid, state = search_buffers(grid.size, grid.size + 8, g_unset=0.0)
+    (sx, sy), (gx, gy) = problem.start, problem.goal
+    search_start(grid.start, weight * grid_heuristic(kind, sx - gx, sy - gy), g, hk, hid, state)
 
     def step(budget: int) -> int:
         return grid_search_slice(
-            grid.cells, grid.cost_per_unit, grid.width, grid.offsets, grid.move_dx,
-            grid.move_dy, grid.lengths, grid.side_a, grid.side_b, grid.diagonal_rule,
-            grid.goal, weight, kind, g, parent, hk, hid, state, budget,
+            work, grid.cost_per_unit, grid.width, grid.offsets, grid.move_dx, grid.move_dy,
+            grid.lengths, grid.side_a, grid.side_b, grid.diagonal_rule, grid.goal, weight, kind,
+            g, hk, hid, state, budget,
         )
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
+    return _grid_output(grid, g, int(state[1]))
+
+
+def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutput:
     chain = np.empty(grid.size, dtype=np.int64)
-    n = trace_parents(parent, grid.goal, chain)
+    n = trace_grid_path(grid.cells, grid.cost_per_unit, grid.offsets, grid.lengths, grid.side_a,
+                        grid.side_b, grid.diagonal_rule, g, grid.start, grid.goal, chain)
+    if n < 0:
+        raise RuntimeError("path reconstruction failed after a successful search")
     return PlannerOutput(
-        expanded=int(state[1]), cells=grid.to_cells(chain[:n][::-1]), cost=float(g[grid.goal])
+        expanded=expanded, cells=grid.to_cells(chain[:n][::-1]), cost=float(g[grid.goal])
     )
+
+
+# Bucket queues above this many buckets (large cost_scale) would cost more memory than
+# they save time; the heap search handles those.
+MAX_BUCKETS = 64
+
+
+def _bucket_dijkstra_grid(problem: GridProblem, options: GridMoveOptions,
+                          termination: Termination) -> PlannerOutput:
+    """Dijkstra with a bucket queue; falls back to the heap search when the cost scale
+    needs too many buckets or a bucket overflows."""
+    # More buckets than the largest step cost, so the ring never wraps onto itself.
+    ring = int(math.sqrt(2.0) * (1.0 + problem.cost_scale)) + 2
+    if ring > MAX_BUCKETS:
+        return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
+    grid = PaddedGrid.build(problem, options)
+    h, w = problem.traversable.shape
+    # A bucket holds about one band of the wavefront; 8x the perimeter leaves room for
+    # re-queued cells. Power of two for cheap wrap-around.
+    capacity = 1 << max(12, int(8 * (w + h)).bit_length())
+    work = grid.cells.copy()
+    g = np.zeros(grid.size)
+    queue_cell = np.empty((ring, capacity), dtype=np.int64)
+    queue_g = np.empty((ring, capacity), dtype=np.float64)
+    heads = np.zeros(ring, dtype=np.int64)
+    tails = np.zeros(ring, dtype=np.int64)
+    state = np.zeros(3, dtype=np.int64)
+    bucket_start(grid.start, queue_cell, queue_g, tails, state)
+
+    def step(budget: int) -> int:
+        status = bucket_dijkstra_slice(
+            work, grid.cost_per_unit, grid.offsets, grid.lengths, grid.side_a, grid.side_b,
+            grid.diagonal_rule, grid.goal, g, queue_cell, queue_g, heads, tails, state, budget,
+        )
+        if status == OVERFLOW:
+            raise _BucketOverflow
+        return status
+
+    try:
+        run_sliced(step, lambda: int(state[2]), termination, "search")
+    except _BucketOverflow:
+        return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
+    return _grid_output(grid, g, int(state[2]))
+
+
+class _BucketOverflow(Exception):
+    pass
 
 
 def admissible_graph_heuristic(problem: GraphProblem) -> np.ndarray:
@@ -108,9 +164,10 @@ def admissible_graph_heuristic(problem: GraphProblem) -> np.ndarray:
 def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination
                   ) -> PlannerOutput:
     graph = problem.graph
-    g, parent, hk, hid, state = search_buffers(graph.nodes, graph.indices.size + 1)
+    g, hk, hid, state = search_buffers(graph.nodes, graph.indices.size + 1, g_unset=np.inf)
+    parent = np.full(graph.nodes, -1, dtype=np.int64)
     closed = np.zeros(graph.nodes, dtype=np.uint8)
-    search_start(problem.start, float(h[problem.start]), g, parent, hk, hid, state)
+    search_start(problem.start, float(h[problem.start]), g, hk, hid, state)
 
     def step(budget: int) -> int:
         return graph_search_slice(graph.indptr, graph.indices, graph.weights, problem.goal, h,
@@ -142,7 +199,7 @@ def astar(problem: Problem, options: AStarOptions, termination: Termination) -> 
 @register(
     "dijkstra",
     description="Dijkstra's algorithm (A* with h = 0): optimal, expands everything nearer "
-    "than the goal",
+    "than the goal; on grids it uses an O(1) bucket queue",
     options=DijkstraOptions,
     map_kinds={"grid", "graph"},
 )
@@ -150,4 +207,4 @@ def dijkstra(problem: Problem, options: DijkstraOptions, termination: Terminatio
              ) -> PlannerOutput:
     if isinstance(problem, GraphProblem):
         return _search_graph(problem, np.zeros(problem.graph.nodes), termination)
-    return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
+    return _bucket_dijkstra_grid(problem, options, termination)
