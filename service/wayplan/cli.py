@@ -37,16 +37,27 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
 
     plan = commands.add_parser("plan", help="plan a path on a map file")
-    plan.add_argument("--map", required=True, metavar="FILE",
-                      help="map_server YAML, Moving AI .map, PGM/PNG image or map JSON")
-    plan.add_argument("--start", type=lambda t: _pair(t, float), metavar="X,Y",
-                      help="start in metres (map frame)")
+    plan.add_argument(
+        "--map",
+        required=True,
+        metavar="FILE",
+        help="map_server YAML, Moving AI .map, PGM/PNG image or map JSON",
+    )
+    plan.add_argument(
+        "--start", type=lambda t: _pair(t, float), metavar="X,Y", help="start in metres (map frame)"
+    )
     plan.add_argument("--goal", type=lambda t: _pair(t, float), metavar="X,Y")
     plan.add_argument("--start-cell", type=lambda t: _pair(t, int), metavar="X,Y")
     plan.add_argument("--goal-cell", type=lambda t: _pair(t, int), metavar="X,Y")
     plan.add_argument("--planner", default="astar")
-    plan.add_argument("--option", type=_option, action="append", default=[],
-                      metavar="KEY=VALUE", help="planner option (repeatable)")
+    plan.add_argument(
+        "--option",
+        type=_option,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="planner option (repeatable)",
+    )
     plan.add_argument("--deadline-ms", type=float)
     plan.add_argument("--tolerance", type=float, default=0.0, metavar="M")
     plan.add_argument("--radius", type=float, default=0.0, metavar="M", help="robot radius")
@@ -77,17 +88,19 @@ def _plan(args: argparse.Namespace) -> int:
 
     engine = Engine(WayplanSettings())
     try:
-        request = PlanRequest.model_validate({
-            "map": maps.load_map_file(args.map),
-            "start": _point(args, "start"),
-            "goal": _point(args, "goal"),
-            "planner": args.planner,
-            "options": dict(args.option),
-            "robot": {"radius": args.radius},
-            "tolerance": args.tolerance,
-            "allow_unknown": args.allow_unknown,
-            "deadline_ms": args.deadline_ms,
-        })
+        request = PlanRequest.model_validate(
+            {
+                "map": maps.load_map_file(args.map),
+                "start": _point(args, "start"),
+                "goal": _point(args, "goal"),
+                "planner": args.planner,
+                "options": dict(args.option),
+                "robot": {"radius": args.radius},
+                "tolerance": args.tolerance,
+                "allow_unknown": args.allow_unknown,
+                "deadline_ms": args.deadline_ms,
+            }
+        )
         result = engine.plan(request)
     except ValidationError as exc:
         print(f"wayplan plan: invalid request:\n{exc}", file=sys.stderr)
@@ -121,8 +134,8 @@ def _planners() -> int:
             default = prop.get("default")
             choices = _choices(info.options_schema, prop)
             bounds = "".join(
-                f" {sym}{prop[key]}" for key, sym in
-                (("minimum", ">="), ("maximum", "<="), ("exclusiveMinimum", ">"))
+                f" {sym}{prop[key]}"
+                for key, sym in (("minimum", ">="), ("maximum", "<="), ("exclusiveMinimum", ">"))
                 if key in prop
             )
             print(f"    --option {name}={default}{choices}{bounds}")

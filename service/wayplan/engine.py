@@ -85,8 +85,9 @@ class Engine:
         options = spec.parse_options(request.options)
         termination = Termination.after(
             self._deadline_ms(request),
-            min(request.max_expansions or self.settings.max_expansions,
-                self.settings.max_expansions),
+            min(
+                request.max_expansions or self.settings.max_expansions, self.settings.max_expansions
+            ),
             cancel=cancel,
             on_progress=on_progress,
         )
@@ -98,11 +99,15 @@ class Engine:
                 f"(accepts: {', '.join(sorted(spec.map_kinds))})",
                 {"loc": ["planner"]},
             )
-        result = PlanResult(status=PlanStatus.SUCCEEDED, planner=spec.name,
-                            request_id=request.request_id)
+        result = PlanResult(
+            status=PlanStatus.SUCCEEDED, planner=spec.name, request_id=request.request_id
+        )
         try:
-            problem = (self._graph_problem(world, request) if isinstance(world, Graph)
-                       else self._grid_problem(world, request))
+            problem = (
+                self._graph_problem(world, request)
+                if isinstance(world, Graph)
+                else self._grid_problem(world, request)
+            )
             if isinstance(problem, GridProblem):
                 result.start_cell, result.goal_cell = problem.start, problem.goal
             output = spec.solve(problem, options, termination)
@@ -118,8 +123,7 @@ class Engine:
         deadline = request.deadline_ms or self.settings.default_deadline_ms
         if deadline > self.settings.max_deadline_ms:
             raise InvalidRequest(
-                f"deadline_ms {deadline:g} exceeds the limit of "
-                f"{self.settings.max_deadline_ms:g}",
+                f"deadline_ms {deadline:g} exceeds the limit of {self.settings.max_deadline_ms:g}",
                 {"loc": ["deadline_ms"], "max": self.settings.max_deadline_ms},
             )
         return deadline
@@ -132,16 +136,19 @@ class Engine:
         start = _grid_cell(grid, request.start, "start")
         goal = _grid_cell(grid, request.goal, "goal")
         if not grid.contains(*start):
-            raise StartOutsideMap(f"start cell {list(start)} is outside the "
-                                  f"{grid.width}x{grid.height} map")
+            raise StartOutsideMap(
+                f"start cell {list(start)} is outside the {grid.width}x{grid.height} map"
+            )
         if not grid.contains(*goal):
-            raise GoalOutsideMap(f"goal cell {list(goal)} is outside the "
-                                 f"{grid.width}x{grid.height} map")
+            raise GoalOutsideMap(
+                f"goal cell {list(goal)} is outside the {grid.width}x{grid.height} map"
+            )
         if not traversable[start[1], start[0]]:
             raise StartOccupied(f"start cell {list(start)} is {_describe(grid, start)}")
         if not traversable[goal[1], goal[0]]:
-            replacement = nearest_traversable(traversable, goal,
-                                              request.tolerance / grid.resolution)
+            replacement = nearest_traversable(
+                traversable, goal, request.tolerance / grid.resolution
+            )
             if replacement is None:
                 raise GoalOccupied(
                     f"goal cell {list(goal)} is {_describe(grid, goal)} and no free cell is "
@@ -159,8 +166,7 @@ class Engine:
                     raise failure(f"{which} node {point.node!r} is not in the graph")
                 return index
             if isinstance(point, WorldPoint) and graph.has_positions:
-                return int(np.argmin(np.hypot(graph.xy[:, 0] - point.x,
-                                              graph.xy[:, 1] - point.y)))
+                return int(np.argmin(np.hypot(graph.xy[:, 0] - point.x, graph.xy[:, 1] - point.y)))
             raise InvalidRequest(
                 f"{which}: a graph needs {{'node': id}} (or x/y when every node has a position)",
                 {"loc": [which]},
@@ -170,8 +176,9 @@ class Engine:
 
     # ---------------------------------------------------------------- result
 
-    def _fill_path(self, result: PlanResult, problem: Problem, output: PlannerOutput,
-                   request: PlanRequest) -> None:
+    def _fill_path(
+        self, result: PlanResult, problem: Problem, output: PlannerOutput, request: PlanRequest
+    ) -> None:
         result.expanded = output.expanded
         goal_yaw = getattr(request.goal, "yaw", None)
         if isinstance(problem, GraphProblem):
@@ -186,30 +193,40 @@ class Engine:
         grid = problem.grid
         cells = np.asarray(output.cells, dtype=np.int64).reshape(-1, 2)
         xy = grid.cells_to_world(cells)
-        result.path = PathModel(cells=[(int(x), int(y)) for x, y in cells],
-                                poses=_poses(xy, goal_yaw))
+        result.path = PathModel(
+            cells=[(int(x), int(y)) for x, y in cells], poses=_poses(xy, goal_yaw)
+        )
         result.cost = output.cost if output.cost is not None else path_cost(problem, cells)
         result.length_m = _polyline_length(xy)
         if output.field is not None:
-            result.field = DistanceField(width=grid.width, height=grid.height,
-                                         data=output.field.ravel().astype(float).tolist())
+            result.field = DistanceField(
+                width=grid.width,
+                height=grid.height,
+                data=output.field.ravel().astype(float).tolist(),
+            )
 
     # --------------------------------------------------------- validate path
 
     def validate_path(self, request: ValidatePathRequest) -> ValidatePathResult:
         world = maps.decode_map(request.map, max_cells=self.settings.max_cells)
         if isinstance(world, Graph):
-            raise InvalidRequest("validate-path needs a grid map, not a graph",
-                                 {"loc": ["map", "kind"]})
+            raise InvalidRequest(
+                "validate-path needs a grid map, not a graph", {"loc": ["map", "kind"]}
+            )
         grid = maps.inflate(world, request.robot.radius)
         traversable = grid.traversable(allow_unknown=request.allow_unknown)
         if request.cells is not None:
             cells = np.array(request.cells, dtype=np.int64).reshape(-1, 2)
         else:
-            cells = np.array([grid.world_to_cell(p.x, p.y) for p in request.poses],
-                             dtype=np.int64).reshape(-1, 2)
-        inside = ((cells[:, 0] >= 0) & (cells[:, 0] < grid.width)
-                  & (cells[:, 1] >= 0) & (cells[:, 1] < grid.height))
+            cells = np.array(
+                [grid.world_to_cell(p.x, p.y) for p in request.poses], dtype=np.int64
+            ).reshape(-1, 2)
+        inside = (
+            (cells[:, 0] >= 0)
+            & (cells[:, 0] < grid.width)
+            & (cells[:, 1] >= 0)
+            & (cells[:, 1] < grid.height)
+        )
         ok = np.zeros(len(cells), dtype=bool)
         ok[inside] = traversable[cells[inside, 1], cells[inside, 0]]
         invalid = np.flatnonzero(~ok).tolist()
@@ -229,22 +246,28 @@ def _grid_cell(grid: Grid, point: Point, which: str) -> tuple[int, int]:
         return int(point.cell[0]), int(point.cell[1])
     if isinstance(point, WorldPoint):
         return grid.world_to_cell(point.x, point.y)
-    raise InvalidRequest(f"{which}: a grid map takes {{'x','y'}} or {{'cell': [x, y]}}, "
-                         "not a graph node", {"loc": [which]})
+    raise InvalidRequest(
+        f"{which}: a grid map takes {{'x','y'}} or {{'cell': [x, y]}}, not a graph node",
+        {"loc": [which]},
+    )
 
 
 def _describe(grid: Grid, cell: tuple[int, int]) -> str:
     value = int(grid.cost[cell[1], cell[0]])
-    names = {253: "inside the robot's radius of an obstacle", 254: "occupied",
-             255: "unknown (set allow_unknown to plan through unknown space)"}
+    names = {
+        253: "inside the robot's radius of an obstacle",
+        254: "occupied",
+        255: "unknown (set allow_unknown to plan through unknown space)",
+    }
     return names.get(value, "not traversable")
 
 
-def nearest_traversable(traversable: np.ndarray, cell: tuple[int, int], radius_cells: float
-                        ) -> tuple[int, int] | None:
+def nearest_traversable(
+    traversable: np.ndarray, cell: tuple[int, int], radius_cells: float
+) -> tuple[int, int] | None:
     """The traversable cell nearest ``cell`` within ``radius_cells`` (centre to centre),
     ties broken by row then column; None if there is none."""
-    r = int(math.floor(radius_cells))
+    r = math.floor(radius_cells)
     if r <= 0:
         return None
     x0, y0 = cell
@@ -288,5 +311,4 @@ def _poses(xy: np.ndarray, goal_yaw: float | None) -> list[Pose2D]:
     yaw = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
     last = goal_yaw if goal_yaw is not None else (float(yaw[-1]) if len(yaw) else 0.0)
     yaw = np.append(yaw, last)
-    return [Pose2D(x=float(x), y=float(y), yaw=float(a)) for (x, y), a in zip(xy, yaw,
-                                                                           strict=True)]
+    return [Pose2D(x=float(x), y=float(y), yaw=float(a)) for (x, y), a in zip(xy, yaw, strict=True)]

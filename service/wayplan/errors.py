@@ -54,7 +54,9 @@ class RequestError(Exception):
         self.details = details
 
     def to_body(self) -> dict[str, Any]:
-        return {"error": {"code": self.code.value, "message": self.message, "details": self.details}}
+        return {
+            "error": {"code": self.code.value, "message": self.message, "details": self.details}
+        }
 
 
 class InvalidRequest(RequestError):

@@ -58,4 +58,3 @@ class Graph:
         indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
         return cls(tuple(ids), indptr, dst, cost, np.asarray(xy, dtype=np.float64), directed)
-

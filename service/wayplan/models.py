@@ -170,8 +170,13 @@ MapSpec = Annotated[
 
 
 class RobotModel(_Model):
-    radius: float = Field(0.0, ge=0, allow_inf_nan=False, description="metres; cells closer "
-                          "than this to a lethal cell are blocked (configuration space)")
+    radius: float = Field(
+        0.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="metres; cells closer "
+        "than this to a lethal cell are blocked (configuration space)",
+    )
 
 
 class PlanRequest(_Model):
@@ -181,14 +186,25 @@ class PlanRequest(_Model):
     start: Point
     goal: Point
     planner: str = "astar"
-    options: dict[str, Any] = Field(default_factory=dict, description="planner options; "
-                                    "GET /v1/planners gives each planner's schema")
+    options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="planner options; GET /v1/planners gives each planner's schema",
+    )
     robot: RobotModel = RobotModel()
-    tolerance: float = Field(0.0, ge=0, allow_inf_nan=False, description="metres; if the goal "
-                             "cell is blocked the nearest free cell within this is used")
+    tolerance: float = Field(
+        0.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="metres; if the goal cell is blocked the nearest free cell within this is used",
+    )
     allow_unknown: bool = False
-    cost_scale: float = Field(1.0, ge=0, allow_inf_nan=False, description="weight of cell "
-                              "costs: a step into cost c costs length * (1 + cost_scale*c/252)")
+    cost_scale: float = Field(
+        1.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="weight of cell "
+        "costs: a step into cost c costs length * (1 + cost_scale*c/252)",
+    )
     deadline_ms: float | None = Field(None, gt=0, allow_inf_nan=False)
     max_expansions: int | None = Field(None, gt=0)
     request_id: str | None = Field(None, max_length=128)
@@ -237,8 +253,9 @@ class PlanResult(_Model):
     planning_time_ms: float = 0.0
     message: str = ""
     start_cell: tuple[int, int] | None = None
-    goal_cell: tuple[int, int] | None = Field(None, description="the goal cell used, after "
-                                              "tolerance")
+    goal_cell: tuple[int, int] | None = Field(
+        None, description="the goal cell used, after tolerance"
+    )
     field: DistanceField | None = None
     request_id: str | None = None
 
@@ -261,6 +278,20 @@ class BuiltinMapInfo(_Model):
     width: int
     height: int
     resolution: float
+
+
+class HealthReply(_Model):
+    """``GET /healthz``: the process is alive and answering."""
+
+    status: Literal["ok"] = "ok"
+
+
+class ReadinessReply(_Model):
+    """``GET /readyz``: ready once every kernel is compiled and Zenoh (when enabled) is up."""
+
+    ready: bool
+    kernels: bool = Field(description="every planner's kernels are compiled or loaded")
+    zenoh: Literal["up", "down", "disabled"]
 
 
 class ErrorDetail(_Model):

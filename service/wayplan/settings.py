@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import os
 import socket
+from typing import Annotated
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
-from typing import Annotated
 
 
 def _default_workers() -> int:
@@ -32,6 +32,8 @@ class WayplanSettings(BaseSettings):
     # 64 MiB: a 25 Mcell map as base64 is ~33 MiB, with room to spare.
     max_body_bytes: int = Field(64 * 1024 * 1024, gt=0)
     max_cells: int = Field(25_000_000, gt=0)
+    # Seconds a shutdown waits for in-flight requests (HTTP and Zenoh) before canceling them.
+    shutdown_grace_s: float = Field(5.0, ge=0)
 
     # --- planning budget ---
     default_deadline_ms: float = Field(5_000.0, gt=0)

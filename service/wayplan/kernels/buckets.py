@@ -35,9 +35,23 @@ def bucket_start(start, queue_cell, queue_g, tails, state):
 
 
 @njit(**JIT)
-def bucket_dijkstra_slice(cells, cost_per_unit, offsets, lengths, side_a, side_b,
-                          diagonal_rule, goal, g, queue_cell, queue_g, heads, tails, state,
-                          budget):
+def bucket_dijkstra_slice(
+    cells,
+    cost_per_unit,
+    offsets,
+    lengths,
+    side_a,
+    side_b,
+    diagonal_rule,
+    goal,
+    g,
+    queue_cell,
+    queue_g,
+    heads,
+    tails,
+    state,
+    budget,
+):
     """``goal < 0`` sweeps the whole component. ``cells`` is the search's own copy."""
     ring, capacity = queue_cell.shape
     mask = capacity - 1  # capacity is a power of two

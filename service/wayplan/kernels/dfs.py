@@ -10,8 +10,9 @@ from wayplan.kernels.neighbours import move_allowed
 
 
 @njit(**JIT)
-def dfs_slice(cells, offsets, side_a, side_b, diagonal_rule, goal, visited, parent, stack,
-              state, budget):
+def dfs_slice(
+    cells, offsets, side_a, side_b, diagonal_rule, goal, visited, parent, stack, state, budget
+):
     size = state[0]
     expanded = state[1]
     moves = offsets.shape[0]

@@ -138,8 +138,9 @@ def grid_search_slice(
 
 
 @njit(**JIT)
-def graph_search_slice(indptr, indices, weights, goal, h, g, parent, closed, hk, hid, state,
-                       budget):
+def graph_search_slice(
+    indptr, indices, weights, goal, h, g, parent, closed, hk, hid, state, budget
+):
     """A* on a CSR graph; ``h`` is a precomputed (consistent) heuristic per node.
     The heap has one slot per edge (+1), so it never needs compacting."""
     size = state[0]
@@ -178,8 +179,9 @@ def graph_search_slice(indptr, indices, weights, goal, h, g, parent, closed, hk,
 
 
 @njit(**JIT)
-def trace_grid_path(cells, cost_per_unit, offsets, lengths, side_a, side_b, diagonal_rule,
-                    g, start, goal, out):
+def trace_grid_path(
+    cells, cost_per_unit, offsets, lengths, side_a, side_b, diagonal_rule, g, start, goal, out
+):
     """Write a cheapest path goal -> start into ``out`` from the g values of a finished
     search; ``cells`` is the untouched padded array. Returns the path length."""
     n = 0

@@ -10,8 +10,9 @@ from wayplan.kernels.neighbours import move_allowed
 
 
 @njit(**JIT)
-def wavefront_slice(cells, offsets, side_a, side_b, diagonal_rule, stop_at, dist, queue,
-                    state, budget):
+def wavefront_slice(
+    cells, offsets, side_a, side_b, diagonal_rule, stop_at, dist, queue, state, budget
+):
     """Grow the wavefront by up to ``budget`` cells; stops as soon as ``stop_at`` (the
     start, or -1 for the whole map) has its distance: every nearer ring is then done."""
     head = state[0]
@@ -62,8 +63,7 @@ def descend(cells, offsets, side_a, side_b, diagonal_rule, dist, start, out):
         want = dist[cell] - 1
         for k in range(moves):
             nxt = cell + offsets[k]
-            if dist[nxt] == want and move_allowed(cells, cell, k, side_a, side_b,
-                                                  diagonal_rule):
+            if dist[nxt] == want and move_allowed(cells, cell, k, side_a, side_b, diagonal_rule):
                 cell = nxt
                 break
         out[n] = cell

@@ -22,7 +22,13 @@ def check_size(width: int, height: int, *, max_cells: int, kind: str) -> None:
     if cells > max_cells:
         raise MapTooLarge(
             f"{kind} map has {cells} cells ({width} x {height}); the limit is {max_cells}",
-            {"kind": kind, "width": width, "height": height, "cells": cells, "max_cells": max_cells},
+            {
+                "kind": kind,
+                "width": width,
+                "height": height,
+                "cells": cells,
+                "max_cells": max_cells,
+            },
         )
 
 

@@ -22,22 +22,38 @@ _SPEC_ADAPTER: TypeAdapter[MapSpec] = TypeAdapter(MapSpec)
 EXTENSIONS = (".yaml", ".yml", ".map", ".pgm", ".png", ".json")
 
 
+def _file_error(path: Path, problem: str, **details: Any) -> InvalidMap:
+    return InvalidMap(f"map file {str(path)!r} {problem}", {"path": str(path), **details})
+
+
 def _read(path: Path) -> bytes:
     try:
         return path.read_bytes()
     except FileNotFoundError:
-        raise InvalidMap(f"map file {str(path)!r} does not exist", {"path": str(path)}) from None
+        raise _file_error(path, "does not exist") from None
     except OSError as exc:
-        raise InvalidMap(
-            f"map file {str(path)!r} could not be read ({exc.strerror or exc})", {"path": str(path)}
-        ) from None
+        raise _file_error(path, f"could not be read ({exc.strerror or exc})") from None
 
 
 def _text(path: Path) -> str:
     try:
         return _read(path).decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise InvalidMap(f"map file {str(path)!r} is not UTF-8 text ({exc})", {"path": str(path)}) from None
+        raise _file_error(path, f"is not UTF-8 text ({exc})") from None
+
+
+def _errors(exc: ValidationError) -> list[dict[str, Any]]:
+    """Pydantic's errors without inputs (a map's whole data list) or context objects."""
+    return [
+        {"loc": list(err["loc"]), "msg": err["msg"], "type": err["type"]}
+        for err in exc.errors(include_url=False, include_context=False, include_input=False)
+    ]
+
+
+def _summary(exc: ValidationError) -> str:
+    first = exc.errors(include_url=False, include_input=False)[0]
+    where = ".".join(str(part) for part in first["loc"]) or "(root)"
+    return f"{exc.error_count()} error(s), first at {where}: {first['msg']}"
 
 
 def _b64(data: bytes) -> str:
@@ -48,9 +64,7 @@ def _map_server(path: Path) -> MapServerMap:
     text = _text(path)
     params = parse_yaml(text)
     if params.image is None:
-        raise InvalidMap(
-            f"map_server YAML {str(path)!r}: 'image' is missing", {"path": str(path), "field": "image"}
-        )
+        raise _file_error(path, "(map_server YAML): 'image' is missing", field="image")
     image = Path(params.image)
     if not image.is_absolute():  # map_server resolves it against the YAML's folder
         image = path.parent / image
@@ -77,31 +91,33 @@ def _ros_occupancy_grid(doc: dict[str, Any]) -> OccupancyGridMap:
             origin=MapOrigin(
                 x=position.get("x", 0.0), y=position.get("y", 0.0), yaw=_yaw(orientation)
             ),
+            # rosbridge-style dumps may carry the array as base64 text.
+            encoding="base64" if isinstance(doc["data"], str) else "json",
             data=doc["data"],
         )
     except KeyError as exc:
         raise InvalidMap(
             f"OccupancyGrid JSON lacks {exc.args[0]!r}", {"field": str(exc.args[0])}
         ) from None
-    except (AttributeError, TypeError, ValueError) as exc:  # ValidationError is a ValueError
-        details = exc.errors(include_url=False) if isinstance(exc, ValidationError) else None
-        raise InvalidMap(f"OccupancyGrid JSON is malformed: {exc}", details) from None
+    except ValidationError as exc:
+        message = f"OccupancyGrid JSON is malformed: {_summary(exc)}"
+        raise InvalidMap(message, _errors(exc)) from None
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise InvalidMap(f"OccupancyGrid JSON is malformed: {exc}") from None
 
 
 def _json(path: Path) -> MapSpec:
     try:
         doc = json.loads(_text(path))
     except (json.JSONDecodeError, RecursionError) as exc:
-        raise InvalidMap(f"map file {str(path)!r} is not valid JSON ({exc})", {"path": str(path)}) from None
+        raise _file_error(path, f"is not valid JSON ({exc})") from None
     if isinstance(doc, dict) and "kind" not in doc and "info" in doc and "data" in doc:
         return _ros_occupancy_grid(doc)
     try:
         return _SPEC_ADAPTER.validate_python(doc)
     except ValidationError as exc:
-        raise InvalidMap(
-            f"map file {str(path)!r} is not a valid map spec: {exc.error_count()} error(s), "
-            f"first: {exc.errors()[0]['msg']}",
-            exc.errors(include_url=False, include_context=False),
+        raise _file_error(
+            path, f"is not a valid map spec: {_summary(exc)}", errors=_errors(exc)
         ) from None
 
 
@@ -123,8 +139,6 @@ def load_map_file(path: str | Path) -> MapSpec:
         return ImageMap(kind="image", image=_b64(_read(path)))
     if suffix == ".json":
         return _json(path)
-    raise InvalidMap(
-        f"map file {str(path)!r} has unknown extension {suffix!r}; expected one of "
-        f"{', '.join(EXTENSIONS)}",
-        {"path": str(path)},
+    raise _file_error(
+        path, f"has unknown extension {suffix!r}; expected one of {', '.join(EXTENSIONS)}"
     )

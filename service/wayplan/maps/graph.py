@@ -23,8 +23,12 @@ def _check_size(spec: GraphMap, max_cells: int) -> None:
         raise MapTooLarge(
             f"graph map has {len(spec.nodes)} nodes and {len(spec.edges)} edges ({size} in all); "
             f"the limit is {max_cells}",
-            {"kind": "graph", "nodes": len(spec.nodes), "edges": len(spec.edges),
-             "max_cells": max_cells},
+            {
+                "kind": "graph",
+                "nodes": len(spec.nodes),
+                "edges": len(spec.edges),
+                "max_cells": max_cells,
+            },
         )
 
 

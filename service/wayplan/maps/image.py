@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from PIL import Image
+from PIL import Image, UnidentifiedImageError
 
 from wayplan.errors import InvalidMap, MapTooLarge
 
@@ -97,7 +97,8 @@ def _read_pgm_header(data: bytes) -> ImageHeader:
 
 
 def _decode_pgm(data: bytes, header: ImageHeader) -> np.ndarray:
-    samples = _pgm_plain_samples(data, header) if header.plain else _pgm_binary_samples(data, header)
+    read = _pgm_plain_samples if header.plain else _pgm_binary_samples
+    samples = read(data, header)
     if int(samples.max()) > header.maxval:
         index = int(np.argmax(samples > header.maxval))
         raise InvalidMap(
@@ -162,6 +163,11 @@ def _decode_png(data: bytes, header: ImageHeader) -> tuple[np.ndarray, np.ndarra
         with Image.open(io.BytesIO(data), formats=["PNG"]) as img:
             img.load()
             lum, alpha = _png_arrays(img)
+    except UnidentifiedImageError:
+        raise InvalidMap(
+            "PNG could not be decoded: Pillow does not recognise it (truncated or corrupt?)",
+            {"field": "image"},
+        ) from None
     except Image.DecompressionBombError as exc:
         raise MapTooLarge(f"PNG is too large to decode: {exc}", {"field": "image"}) from None
     except MemoryError:

@@ -88,14 +88,15 @@ def _rows(lines: list[str], first: int, height: int, width: int) -> list[str]:
     while rows and rows[-1] == "":  # trailing newlines
         rows.pop()
     if len(rows) != height:
-        raise _error(f"header says height {height} but there are {len(rows)} rows")
+        raise _error(
+            f"header says height {height} but {len(rows)} row(s) follow 'map'",
+            rows=len(rows),
+        )
     lengths = np.fromiter((len(row) for row in rows), dtype=np.int64, count=height)
     wrong = np.flatnonzero(lengths != width)
     if wrong.size:
-        y = int(wrong[0])
-        raise _error(
-            f"row {y} has {lengths[y]} characters but width is {width}", row=y, length=int(lengths[y])
-        )
+        y, length = int(wrong[0]), int(lengths[wrong[0]])
+        raise _error(f"row {y} has {length} characters but width is {width}", row=y, length=length)
     return rows
 
 

@@ -8,11 +8,12 @@ already the Grid's row order, so the data is only reshaped, never flipped.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from wayplan.errors import InvalidMap
-from wayplan.grid import FREE, LETHAL, MAX_TRAVERSABLE, UNKNOWN, Grid
+from wayplan.grid import LETHAL, MAX_TRAVERSABLE, UNKNOWN, Grid
 from wayplan.maps._common import b64decode, check_size, to_origin
 from wayplan.models import CostmapMap, OccupancyGridMap
 
@@ -32,7 +33,6 @@ def _occupancy_lut(lethal_threshold: int) -> np.ndarray:
     costs[values >= lethal_threshold] = LETHAL
     lut = np.full(256, UNKNOWN, dtype=np.uint8)
     lut[: OCCUPANCY_MAX + 1] = costs
-    lut[FREE] = FREE
     lut.flags.writeable = False
     return lut
 
@@ -47,7 +47,7 @@ def occupancy_to_cost(occupancy: np.ndarray, lethal_threshold: int = OCCUPANCY_M
     return _occupancy_lut(int(lethal_threshold))[occupancy.astype(np.uint8)]
 
 
-def _first_bad(mask: np.ndarray, values: np.ndarray, width: int) -> dict[str, int]:
+def _first_bad(mask: np.ndarray, values: np.ndarray, width: int) -> dict[str, Any]:
     index = int(np.flatnonzero(mask)[0])
     return {"index": index, "value": int(values[index]), "cell": [index % width, index // width]}
 

@@ -43,7 +43,10 @@ HEURISTIC_CODES = {
 
 class AStarOptions(GridMoveOptions):
     epsilon: float = Field(
-        1.0, ge=1.0, le=100.0, allow_inf_nan=False,
+        1.0,
+        ge=1.0,
+        le=100.0,
+        allow_inf_nan=False,
         description="heuristic weight; the path costs at most epsilon times the optimum",
     )
     heuristic: Heuristic = Field(
@@ -68,8 +71,13 @@ class DijkstraOptions(GridMoveOptions):
     pass
 
 
-def _search_grid(problem: GridProblem, options: GridMoveOptions, weight: float, kind: int,
-                 termination: Termination) -> PlannerOutput:
+def _search_grid(
+    problem: GridProblem,
+    options: GridMoveOptions,
+    weight: float,
+    kind: int,
+    termination: Termination,
+) -> PlannerOutput:
     grid = PaddedGrid.build(problem, options)
     work = grid.cells.copy()  # the search marks CLOSED cells in its own copy
     g, hk, hid, state = search_buffers(grid.size, grid.size + 8, g_unset=0.0)
@@ -78,9 +86,24 @@ def _search_grid(problem: GridProblem, options: GridMoveOptions, weight: float, 
 
     def step(budget: int) -> int:
         return grid_search_slice(
-            work, grid.cost_per_unit, grid.width, grid.offsets, grid.move_dx, grid.move_dy,
-            grid.lengths, grid.side_a, grid.side_b, grid.diagonal_rule, grid.goal, weight, kind,
-            g, hk, hid, state, budget,
+            work,
+            grid.cost_per_unit,
+            grid.width,
+            grid.offsets,
+            grid.move_dx,
+            grid.move_dy,
+            grid.lengths,
+            grid.side_a,
+            grid.side_b,
+            grid.diagonal_rule,
+            grid.goal,
+            weight,
+            kind,
+            g,
+            hk,
+            hid,
+            state,
+            budget,
         )
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
@@ -89,8 +112,19 @@ def _search_grid(problem: GridProblem, options: GridMoveOptions, weight: float, 
 
 def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutput:
     chain = np.empty(grid.size, dtype=np.int64)
-    n = trace_grid_path(grid.cells, grid.cost_per_unit, grid.offsets, grid.lengths, grid.side_a,
-                        grid.side_b, grid.diagonal_rule, g, grid.start, grid.goal, chain)
+    n = trace_grid_path(
+        grid.cells,
+        grid.cost_per_unit,
+        grid.offsets,
+        grid.lengths,
+        grid.side_a,
+        grid.side_b,
+        grid.diagonal_rule,
+        g,
+        grid.start,
+        grid.goal,
+        chain,
+    )
     if n < 0:
         raise RuntimeError("path reconstruction failed after a successful search")
     return PlannerOutput(
@@ -103,8 +137,9 @@ def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutpu
 MAX_BUCKETS = 64
 
 
-def _bucket_dijkstra_grid(problem: GridProblem, options: GridMoveOptions,
-                          termination: Termination) -> PlannerOutput:
+def _bucket_dijkstra_grid(
+    problem: GridProblem, options: GridMoveOptions, termination: Termination
+) -> PlannerOutput:
     """Dijkstra with a bucket queue; falls back to the heap search when the cost scale
     needs too many buckets or a bucket overflows."""
     # More buckets than the largest step cost, so the ring never wraps onto itself.
@@ -127,8 +162,21 @@ def _bucket_dijkstra_grid(problem: GridProblem, options: GridMoveOptions,
 
     def step(budget: int) -> int:
         status = bucket_dijkstra_slice(
-            work, grid.cost_per_unit, grid.offsets, grid.lengths, grid.side_a, grid.side_b,
-            grid.diagonal_rule, grid.goal, g, queue_cell, queue_g, heads, tails, state, budget,
+            work,
+            grid.cost_per_unit,
+            grid.offsets,
+            grid.lengths,
+            grid.side_a,
+            grid.side_b,
+            grid.diagonal_rule,
+            grid.goal,
+            g,
+            queue_cell,
+            queue_g,
+            heads,
+            tails,
+            state,
+            budget,
         )
         if status == OVERFLOW:
             raise _BucketOverflow
@@ -161,8 +209,7 @@ def admissible_graph_heuristic(problem: GraphProblem) -> np.ndarray:
     return kappa * np.hypot(*(graph.xy - graph.xy[problem.goal]).T)
 
 
-def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination
-                  ) -> PlannerOutput:
+def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination) -> PlannerOutput:
     graph = problem.graph
     g, hk, hid, state = search_buffers(graph.nodes, graph.indices.size + 1, g_unset=np.inf)
     parent = np.full(graph.nodes, -1, dtype=np.int64)
@@ -170,14 +217,27 @@ def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination
     search_start(problem.start, float(h[problem.start]), g, hk, hid, state)
 
     def step(budget: int) -> int:
-        return graph_search_slice(graph.indptr, graph.indices, graph.weights, problem.goal, h,
-                                  g, parent, closed, hk, hid, state, budget)
+        return graph_search_slice(
+            graph.indptr,
+            graph.indices,
+            graph.weights,
+            problem.goal,
+            h,
+            g,
+            parent,
+            closed,
+            hk,
+            hid,
+            state,
+            budget,
+        )
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
     chain = np.empty(graph.nodes, dtype=np.int64)
     n = trace_parents(parent, problem.goal, chain)
-    return PlannerOutput(expanded=int(state[1]), nodes=chain[:n][::-1].tolist(),
-                         cost=float(g[problem.goal]))
+    return PlannerOutput(
+        expanded=int(state[1]), nodes=chain[:n][::-1].tolist(), cost=float(g[problem.goal])
+    )
 
 
 @register(
@@ -189,11 +249,15 @@ def _search_graph(problem: GraphProblem, h: np.ndarray, termination: Termination
 )
 def astar(problem: Problem, options: AStarOptions, termination: Termination) -> PlannerOutput:
     if isinstance(problem, GraphProblem):
-        h = (np.zeros(problem.graph.nodes) if options.heuristic == Heuristic.zero
-             else options.epsilon * admissible_graph_heuristic(problem))
+        h = (
+            np.zeros(problem.graph.nodes)
+            if options.heuristic == Heuristic.zero
+            else options.epsilon * admissible_graph_heuristic(problem)
+        )
         return _search_graph(problem, h, termination)
-    return _search_grid(problem, options, options.epsilon, HEURISTIC_CODES[options.heuristic],
-                        termination)
+    return _search_grid(
+        problem, options, options.epsilon, HEURISTIC_CODES[options.heuristic], termination
+    )
 
 
 @register(
@@ -203,8 +267,7 @@ def astar(problem: Problem, options: AStarOptions, termination: Termination) -> 
     options=DijkstraOptions,
     map_kinds={"grid", "graph"},
 )
-def dijkstra(problem: Problem, options: DijkstraOptions, termination: Termination
-             ) -> PlannerOutput:
+def dijkstra(problem: Problem, options: DijkstraOptions, termination: Termination) -> PlannerOutput:
     if isinstance(problem, GraphProblem):
         return _search_graph(problem, np.zeros(problem.graph.nodes), termination)
     return _bucket_dijkstra_grid(problem, options, termination)

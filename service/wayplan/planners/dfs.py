@@ -32,8 +32,19 @@ def dfs(problem: GridProblem, options: DfsOptions, termination: Termination) -> 
     state = np.array([1, 0], dtype=np.int64)
 
     def step(budget: int) -> int:
-        return dfs_slice(grid.cells, grid.offsets, grid.side_a, grid.side_b,
-                         grid.diagonal_rule, grid.goal, visited, parent, stack, state, budget)
+        return dfs_slice(
+            grid.cells,
+            grid.offsets,
+            grid.side_a,
+            grid.side_b,
+            grid.diagonal_rule,
+            grid.goal,
+            visited,
+            parent,
+            stack,
+            state,
+            budget,
+        )
 
     run_sliced(step, lambda: int(state[1]), termination, "dfs")
     chain = np.empty(grid.size, dtype=np.int64)

@@ -12,8 +12,8 @@ from pydantic import Field
 
 from wayplan.errors import NoValidPath
 from wayplan.grid import MAX_TRAVERSABLE
-from wayplan.kernels.layout import padded_cells
 from wayplan.kernels import config as kc
+from wayplan.kernels.layout import padded_cells
 from wayplan.kernels.neighbours import neighbour_table
 from wayplan.planners.base import GridProblem, Termination
 from wayplan.planners.registry import PlannerOptions
@@ -63,7 +63,7 @@ class PaddedGrid:
 
     @classmethod
     def build(cls, problem: GridProblem, moves: GridMoveOptions) -> PaddedGrid:
-        h, w = problem.traversable.shape
+        w = problem.traversable.shape[1]
         offsets, move_dx, move_dy, lengths, side_a, side_b = neighbour_table(
             w + 2, moves.connectivity
         )
@@ -99,8 +99,9 @@ class PaddedGrid:
         return values.reshape(-1, self.width)[1:-1, 1:-1]
 
 
-def run_sliced(step: Callable[[int], int], expanded: Callable[[], int],
-               termination: Termination, what: str) -> None:
+def run_sliced(
+    step: Callable[[int], int], expanded: Callable[[], int], termination: Termination, what: str
+) -> None:
     """Call a resumable kernel slice until it finishes, checking the stop rule between
     slices. Raises NoValidPath when the kernel ran out of cells to expand."""
     while True:
@@ -108,5 +109,6 @@ def run_sliced(step: Callable[[int], int], expanded: Callable[[], int],
         if status == kc.FOUND:
             return
         if status == kc.EXHAUSTED:
-            raise NoValidPath(f"{what}: the goal is not reachable from the start",
-                              expanded=expanded())
+            raise NoValidPath(
+                f"{what}: the goal is not reachable from the start", expanded=expanded()
+            )

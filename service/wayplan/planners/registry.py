@@ -1,7 +1,7 @@
 """The planner registry: the single list every transport and the catalogue read.
 
-    @register("astar", description="...", options=AStarOptions, map_kinds={"grid", "graph"})
-    def astar(problem, options, termination) -> PlannerOutput: ...
+A planner module registers itself with ``@register(name, description=...,
+options=OptionsModel, map_kinds={"grid", "graph"})`` on its solve function.
 """
 
 from __future__ import annotations

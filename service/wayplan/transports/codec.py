@@ -39,8 +39,9 @@ def error_body(exc: Exception) -> dict[str, Any]:
     """The ``{"error": {...}}`` body for any exception; unexpected ones hide their text."""
     if isinstance(exc, RequestError):
         return exc.to_body()
-    return {"error": {"code": ErrorCode.INTERNAL.value, "message": "internal error",
-                      "details": None}}
+    return {
+        "error": {"code": ErrorCode.INTERNAL.value, "message": "internal error", "details": None}
+    }
 
 
 def encode(model: BaseModel) -> bytes:
