@@ -116,7 +116,8 @@ def _plan(args: argparse.Namespace) -> int:
             print(f"message:  {result.message}")
         if result.status == PlanStatus.SUCCEEDED:
             print(f"cost:     {result.cost:.6g}")
-            print(f"length:   {result.length_m:.3f} m" if result.length_m is not None else "")
+            if result.length_m is not None:
+                print(f"length:   {result.length_m:.3f} m")
             print(f"steps:    {max(0, len(result.path.poses) - 1)}")
         print(f"expanded: {result.expanded}")
         print(f"time:     {result.planning_time_ms:.2f} ms")
@@ -165,8 +166,27 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+_COORDINATE_FLAGS = ("--start", "--goal", "--start-cell", "--goal-cell")
+
+
+def _glue_negative_coordinates(argv: list[str]) -> list[str]:
+    """``--start -2,-0.5`` would read as an unknown option to argparse; glue it into
+    ``--start=-2,-0.5`` so map-frame coordinates can be negative."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in _COORDINATE_FLAGS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = _parser().parse_args(_glue_negative_coordinates(argv))
     if args.command == "plan":
         return _plan(args)
     if args.command == "planners":
