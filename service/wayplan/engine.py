@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from pydantic import TypeAdapter
 
 from wayplan import maps
 from wayplan.errors import (
@@ -194,7 +195,7 @@ class Engine:
         cells = np.asarray(output.cells, dtype=np.int64).reshape(-1, 2)
         xy = grid.cells_to_world(cells)
         result.path = PathModel(
-            cells=[(int(x), int(y)) for x, y in cells], poses=_poses(xy, goal_yaw)
+            cells=[tuple(c) for c in cells.tolist()], poses=_poses(xy, goal_yaw)
         )
         result.cost = output.cost if output.cost is not None else path_cost(problem, cells)
         result.length_m = _polyline_length(xy)
@@ -311,4 +312,14 @@ def _poses(xy: np.ndarray, goal_yaw: float | None) -> list[Pose2D]:
     yaw = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
     last = goal_yaw if goal_yaw is not None else (float(yaw[-1]) if len(yaw) else 0.0)
     yaw = np.append(yaw, last)
-    return [Pose2D(x=float(x), y=float(y), yaw=float(a)) for (x, y), a in zip(xy, yaw, strict=True)]
+    # One validation of the whole list (pydantic-core, in Rust) is several times faster
+    # than building a model per pose, which shows on paths of thousands of poses.
+    return _POSE_LIST.validate_python(
+        [
+            {"x": x, "y": y, "yaw": a}
+            for x, y, a in zip(xy[:, 0].tolist(), xy[:, 1].tolist(), yaw.tolist(), strict=True)
+        ]
+    )
+
+
+_POSE_LIST = TypeAdapter(list[Pose2D])
