@@ -70,13 +70,22 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--host")
     serve.add_argument("--port", type=int)
     serve.add_argument("--no-zenoh", action="store_true", help="HTTP only")
+    serve.add_argument(
+        "--no-http",
+        action="store_true",
+        help="Zenoh only (a replica process; WAYPLAN_ZENOH_* configure it)",
+    )
     return parser
+
+
+class _UsageError(Exception):
+    pass
 
 
 def _point(args: argparse.Namespace, which: str) -> dict:
     world, cell = getattr(args, which), getattr(args, f"{which}_cell")
     if (world is None) == (cell is None):
-        raise SystemExit(f"wayplan plan: give exactly one of --{which} or --{which}-cell")
+        raise _UsageError(f"give exactly one of --{which} or --{which}-cell")
     return {"x": world[0], "y": world[1]} if world else {"cell": list(cell)}
 
 
@@ -102,11 +111,17 @@ def _plan(args: argparse.Namespace) -> int:
             }
         )
         result = engine.plan(request)
+    except _UsageError as exc:
+        print(f"wayplan plan: {exc}", file=sys.stderr)
+        return 2
     except ValidationError as exc:
         print(f"wayplan plan: invalid request:\n{exc}", file=sys.stderr)
         return 2
     except RequestError as exc:
-        print(f"wayplan plan: {exc.code}: {exc.message}", file=sys.stderr)
+        print(
+            f"wayplan plan: {exc.code}: {exc.message}{_describe_details(exc.details)}",
+            file=sys.stderr,
+        )
         return 2
     if args.json:
         print(result.model_dump_json(indent=2))
@@ -122,6 +137,18 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"expanded: {result.expanded}")
         print(f"time:     {result.planning_time_ms:.2f} ms")
     return 0 if result.status == PlanStatus.SUCCEEDED else 1
+
+
+def _describe_details(details: Any) -> str:
+    """Field-level reasons (``[{"loc", "msg"}, ...]``) as indented lines."""
+    if not isinstance(details, list):
+        return ""
+    lines = [
+        f"\n  {'.'.join(map(str, item.get('loc', [])))}: {item.get('msg', '')}"
+        for item in details
+        if isinstance(item, dict)
+    ]
+    return "".join(lines)
 
 
 def _planners() -> int:
@@ -162,6 +189,13 @@ def _serve(args: argparse.Namespace) -> int:
         overrides["port"] = args.port
     if args.no_zenoh:
         overrides["zenoh_enabled"] = False
+    if args.no_http:
+        if args.no_zenoh:
+            raise SystemExit("wayplan serve: --no-http and --no-zenoh leave nothing to serve")
+        from wayplan.transports.zenoh import run_zenoh_service
+
+        run_zenoh_service(WayplanSettings(**overrides))
+        return 0
     serve(WayplanSettings(**overrides))
     return 0
 

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from enum import StrEnum
 
 import numpy as np
 from pydantic import Field, model_validator
 
+from wayplan.errors import PlanningFailure
 from wayplan.kernels import config as kc
 from wayplan.kernels.buckets import OVERFLOW, bucket_dijkstra_slice, bucket_start
 from wayplan.kernels.search import (
@@ -185,7 +187,17 @@ def _bucket_dijkstra_grid(
     try:
         run_sliced(step, lambda: int(state[2]), termination, "search")
     except _BucketOverflow:
-        return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
+        # The heap search starts over; it gets what is left of the expansion budget
+        # (the deadline is shared) and reports the expansions of both runs.
+        spent = int(state[2])
+        rest = replace(termination, max_expansions=max(1, termination.max_expansions - spent))
+        try:
+            output = _search_grid(problem, options, 0.0, kc.H_ZERO, rest)
+        except PlanningFailure as failure:
+            failure.expanded += spent
+            raise
+        output.expanded += spent
+        return output
     return _grid_output(grid, g, int(state[2]))
 
 

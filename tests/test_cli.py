@@ -1,0 +1,307 @@
+"""The ``wayplan`` command as a user runs it: ``python -m wayplan`` in a subprocess, on a
+map_server YAML, a Moving AI ``.map`` and JSON map files; exit codes 0 (a path), 1
+(planning failed: the status says why) and 2 (the request could not be run)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reference import naive
+from reference.support import Nav2Map, read_movingai, read_scenarios
+
+from wayplan.errors import PlanStatus
+from wayplan.models import PlanResult
+from wayplan.planners import registry
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def wayplan(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    paths = [str(REPO / "service"), str(REPO / "clients")]
+    env["PYTHONPATH"] = os.pathsep.join(
+        [*paths, env["PYTHONPATH"]] if env.get("PYTHONPATH") else paths
+    )
+    return subprocess.run(
+        [sys.executable, "-m", "wayplan", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        cwd=REPO,
+        check=False,
+    )
+
+
+def no_traceback(proc: subprocess.CompletedProcess) -> None:
+    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr
+
+
+def test_planners_lists_the_registry() -> None:
+    proc = wayplan("planners")
+    assert proc.returncode == 0, proc.stderr
+    no_traceback(proc)
+    for spec in registry.all_planners():
+        assert spec.name in proc.stdout
+        assert spec.description in proc.stdout
+        for option, field in spec.options.model_fields.items():
+            assert f"--option {option}=" in proc.stdout
+            if isinstance(field.default, (int, float)) and not isinstance(field.default, bool):
+                assert f"{option}={field.default}" in proc.stdout
+    assert "no_corner_cutting" in proc.stdout and "octile" in proc.stdout
+
+
+def test_plan_on_a_map_server_yaml_with_world_points(rosmaps_dir: Path) -> None:
+    """tb3_sandbox's origin is (-10, -10), so the coordinates are negative."""
+    tb3 = Nav2Map(rosmaps_dir / "tb3_sandbox.yaml")
+    start_cell, goal_cell = tb3.far_apart_free_cells()
+    start, goal = tb3.world(start_cell), tb3.world(goal_cell)
+    assert start[0] < 0 and start[1] < 0
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(rosmaps_dir / "tb3_sandbox.yaml"),
+        "--start",
+        f"{start[0]},{start[1]}",
+        "--goal",
+        f"{goal[0]},{goal[1]}",
+        "--planner",
+        "astar",
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = PlanResult.model_validate_json(proc.stdout)
+    assert result.status == PlanStatus.SUCCEEDED and result.planner == "astar"
+    assert result.start_cell == start_cell and result.goal_cell == goal_cell
+    cells = [tuple(c) for c in result.path.cells]
+    assert not naive.path_problems(cells, tb3.free, start_cell, goal_cell)
+    first = result.path.poses[0]
+    assert abs(first.x - start[0]) <= tb3.resolution / 2
+    assert abs(first.y - start[1]) <= tb3.resolution / 2
+
+
+def test_plan_readable_summary(rosmaps_dir: Path) -> None:
+    tb3 = Nav2Map(rosmaps_dir / "tb3_sandbox.yaml")
+    start_cell, goal_cell = tb3.far_apart_free_cells()
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(rosmaps_dir / "tb3_sandbox.yaml"),
+        "--start-cell",
+        "{},{}".format(*start_cell),
+        "--goal-cell",
+        "{},{}".format(*goal_cell),
+        "--planner",
+        "grassfire",
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = dict(line.split(":", 1) for line in proc.stdout.splitlines() if ":" in line)
+    assert lines["status"].strip() == "SUCCEEDED"
+    assert float(lines["cost"]) > 0 and int(lines["steps"]) > 0
+    assert lines["length"].strip().endswith("m")
+    assert int(lines["expanded"]) > 0
+
+
+@pytest.mark.parametrize("planner", ["astar", "dijkstra"])
+def test_plan_on_a_movingai_map(movingai_dir: Path, planner: str) -> None:
+    scenario = read_scenarios(movingai_dir / "Berlin_0_256.map.scen")[-1]  # CRLF map
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(movingai_dir / "Berlin_0_256.map"),
+        "--start-cell",
+        "{},{}".format(*scenario.start),
+        "--goal-cell",
+        "{},{}".format(*scenario.goal),
+        "--planner",
+        planner,
+        "--option",
+        "diagonal=no_corner_cutting",
+        "--option",
+        "connectivity=8",
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = PlanResult.model_validate_json(proc.stdout)
+    assert result.cost == pytest.approx(scenario.optimal, rel=1e-5)
+    free = read_movingai(movingai_dir / "Berlin_0_256.map")
+    assert not naive.path_problems(
+        [tuple(c) for c in result.path.cells], free, scenario.start, scenario.goal
+    )
+
+
+def occupancy_cost() -> np.ndarray:
+    data = np.zeros((6, 9), dtype=int)
+    data[0:5, 4] = 100  # a wall with a gap at the top row
+    data[2, 7] = -1
+    return data
+
+
+def test_plan_on_an_occupancy_grid_json_spec(tmp_path: Path) -> None:
+    data = occupancy_cost()
+    path = tmp_path / "grid.json"
+    path.write_text(
+        json.dumps(
+            {
+                "kind": "occupancy_grid",
+                "width": 9,
+                "height": 6,
+                "resolution": 0.5,
+                "origin": {"x": 1.0, "y": 2.0},
+                "data": data.ravel().tolist(),
+            }
+        )
+    )
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(path),
+        "--start",
+        "1.25,2.25",
+        "--goal",
+        "5.25,2.25",
+        "--option",
+        "connectivity=4",
+        "--option",
+        "heuristic=manhattan",
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = PlanResult.model_validate_json(proc.stdout)
+    assert result.start_cell == (0, 0) and result.goal_cell == (8, 0)
+    # Up the left side to the gap in row 5, across, and down: 5 + 8 + 5 steps.
+    assert result.cost == pytest.approx(18.0)
+    assert all(
+        abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1
+        for a, b in zip(result.path.cells, result.path.cells[1:], strict=False)
+    )
+
+
+def test_plan_on_a_ros_occupancy_grid_message_dump(tmp_path: Path) -> None:
+    data = occupancy_cost()
+    path = tmp_path / "msg.json"
+    path.write_text(
+        json.dumps(
+            {
+                "header": {"frame_id": "map"},
+                "info": {
+                    "width": 9,
+                    "height": 6,
+                    "resolution": 1.0,
+                    "origin": {
+                        "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                        "orientation": {"x": 0, "y": 0, "z": 0, "w": 1},
+                    },
+                },
+                "data": data.ravel().tolist(),
+            }
+        )
+    )
+    proc = wayplan(
+        "plan", "--map", str(path), "--start-cell", "0,0", "--goal-cell", "7,2", "--json"
+    )
+    assert proc.returncode == 1, proc.stderr  # (7, 2) is unknown: planning fails
+    assert PlanResult.model_validate_json(proc.stdout).status == PlanStatus.GOAL_OCCUPIED
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(path),
+        "--start-cell",
+        "0,0",
+        "--goal-cell",
+        "7,2",
+        "--allow-unknown",
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert PlanResult.model_validate_json(proc.stdout).path.cells[-1] == (7, 2)
+
+
+def test_planning_failure_exits_1(tmp_path: Path) -> None:
+    path = tmp_path / "walled.json"
+    data = np.zeros((5, 5), dtype=int)
+    data[:, 2] = 100
+    path.write_text(
+        json.dumps(
+            {
+                "kind": "occupancy_grid",
+                "width": 5,
+                "height": 5,
+                "resolution": 1.0,
+                "data": data.ravel().tolist(),
+            }
+        )
+    )
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(path),
+        "--start-cell",
+        "0,0",
+        "--goal-cell",
+        "4,4",
+        "--planner",
+        "dijkstra",
+    )
+    assert proc.returncode == 1
+    no_traceback(proc)
+    assert "NO_VALID_PATH" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--planner", "rrt_star"], "INVALID_PLANNER"),
+        (["--option", "no_such_option=1"], "INVALID_REQUEST"),
+        (["--option", "heuristic=manhattan"], "manhattan"),
+        (["--option", "epsilon=0.5"], "epsilon"),
+    ],
+)
+def test_request_errors_exit_2(movingai_dir: Path, args: list[str], expected: str) -> None:
+    proc = wayplan(
+        "plan",
+        "--map",
+        str(movingai_dir / "arena.map"),
+        "--start-cell",
+        "1,1",
+        "--goal-cell",
+        "5,5",
+        *args,
+    )
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    no_traceback(proc)
+    assert expected in proc.stderr
+
+
+def test_missing_map_file_is_a_clear_error(tmp_path: Path) -> None:
+    proc = wayplan(
+        "plan", "--map", str(tmp_path / "nowhere.yaml"), "--start-cell", "0,0", "--goal-cell", "1,1"
+    )
+    assert proc.returncode == 2
+    no_traceback(proc)
+    assert "nowhere.yaml" in proc.stderr
+
+
+def test_usage_errors_exit_2(movingai_dir: Path) -> None:
+    proc = wayplan(
+        "plan", "--map", str(movingai_dir / "arena.map"), "--start-cell", "1", "--goal-cell", "5,5"
+    )
+    assert proc.returncode == 2  # argparse's own usage error
+    assert "X,Y" in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "points",
+    [["--goal-cell", "5,5"], ["--start", "1,1", "--start-cell", "1,1", "--goal-cell", "5,5"]],
+)
+def test_start_must_be_given_exactly_once(movingai_dir: Path, points: list[str]) -> None:
+    proc = wayplan("plan", "--map", str(movingai_dir / "arena.map"), *points)
+    no_traceback(proc)
+    assert "--start" in proc.stderr
+    assert proc.returncode == 2
