@@ -70,35 +70,32 @@ Resolution = Annotated[float, Field(gt=0, allow_inf_nan=False, description="metr
 Dimension = Annotated[int, Field(gt=0)]
 
 
-class OccupancyGridMap(_Model):
-    """``nav_msgs/OccupancyGrid``: row-major, ``index = y * width + x``, row 0 at the bottom.
+class _RasterMap(_Model):
+    """Row-major cells, ``index = y * width + x``, row 0 at the bottom (y-min).
+    ``encoding: base64`` sends ``data`` as the raw bytes, base64-encoded."""
 
-    Values: ``-1`` unknown, ``>= lethal_threshold`` lethal, anything between
-    0 and the threshold is traversable with a cost that grows with the value.
-    ``encoding: base64`` sends ``data`` as the raw int8 (or uint8) bytes.
-    """
-
-    kind: Literal["occupancy_grid"]
     width: Dimension
     height: Dimension
     resolution: Resolution = 0.05
     origin: MapOrigin = MapOrigin()
     encoding: Literal["json", "base64"] = "json"
     data: list[int] | str
+
+
+class OccupancyGridMap(_RasterMap):
+    """``nav_msgs/OccupancyGrid``. Values: ``-1`` unknown, ``>= lethal_threshold`` lethal,
+    anything between 0 and the threshold traversable with a cost that grows with the
+    value. As base64, the raw int8 (or uint8) bytes."""
+
+    kind: Literal["occupancy_grid"]
     lethal_threshold: int = Field(100, ge=1, le=100)
 
 
-class CostmapMap(_Model):
+class CostmapMap(_RasterMap):
     """A Nav2 costmap (``nav2_msgs/Costmap`` values): 0 free, 1..252 cost, 253 inscribed,
     254 lethal, 255 unknown. Same layout and encodings as ``occupancy_grid``."""
 
     kind: Literal["costmap"]
-    width: Dimension
-    height: Dimension
-    resolution: Resolution = 0.05
-    origin: MapOrigin = MapOrigin()
-    encoding: Literal["json", "base64"] = "json"
-    data: list[int] | str
 
 
 class MovingAIMap(_Model):
