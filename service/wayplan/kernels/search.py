@@ -94,14 +94,28 @@ def grid_search_slice(
     h_weight = weight * (1.0 + TIE_BREAK)
     moves = offsets.shape[0]
     steps = 0
+    # The best successor of the last expansion waits outside the heap: if no heap
+    # entry beats it, it is expanded next without a push and a pop. On open ground
+    # that is about a third of all expansions.
+    best = -1
+    best_key = 0.0
     while True:
-        if size == 0:
-            state[0] = 0
-            state[1] = expanded
-            return EXHAUSTED
         if steps >= budget:
+            if best >= 0:
+                size = push(hk, hid, size, best_key, best)
             break
-        cell, size = pop(hk, hid, size)
+        if best >= 0 and (size == 0 or best_key <= hk[0]):
+            cell = best
+            best = -1
+        else:
+            if best >= 0:
+                size = push(hk, hid, size, best_key, best)
+                best = -1
+            if size == 0:
+                state[0] = 0
+                state[1] = expanded
+                return EXHAUSTED
+            cell, size = pop(hk, hid, size)
         if cells[cell] == CLOSED:
             continue  # an older entry of a node already expanded
         cells[cell] = CLOSED
@@ -111,7 +125,7 @@ def grid_search_slice(
             state[0] = size
             state[1] = expanded
             return FOUND
-        if size + moves > capacity:
+        if size + moves + 1 > capacity:
             size = compact(hk, hid, size, cells)
         g_cell = g[cell]
         cy = cell // padded_width
@@ -131,7 +145,15 @@ def grid_search_slice(
                 key = g_new
                 if use_h:
                     key += h_weight * grid_heuristic(kind, cx + move_dx[k], cy + move_dy[k])
-                size = push(hk, hid, size, key, nxt)
+                if best < 0:
+                    best = nxt
+                    best_key = key
+                elif key < best_key:
+                    size = push(hk, hid, size, best_key, best)
+                    best = nxt
+                    best_key = key
+                else:
+                    size = push(hk, hid, size, key, nxt)
     state[0] = size
     state[1] = expanded
     return RUNNING
