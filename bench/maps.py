@@ -1,0 +1,235 @@
+"""The benchmark's maps: seeded synthetic grids and the Moving AI maps of the shared data.
+
+Every map is a ``uint8`` cost array indexed ``[y, x]`` (0 free, 254 lethal) with a
+start and a goal cell ``(x, y)`` in the same 4-connected component, so a path
+exists under every diagonal rule (a diagonal step that cuts no corner can always
+be replaced by two orthogonal ones).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+from scipy import ndimage
+
+FREE = 0
+LETHAL = 254
+
+# Pure-Python peers (python-pathfinding, networkx) only run on maps this small.
+SMALL_CELLS = 70_000
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class BenchMap:
+    name: str
+    cost: np.ndarray  # uint8 (height, width), [y, x]
+    start: tuple[int, int]  # (x, y)
+    goal: tuple[int, int]
+    description: str
+    optimal: float | None = None  # Moving AI scenario's optimal length (no corner cutting)
+    big: bool = False  # a 1000x1000 (or larger) synthetic map: the targets are quoted on it
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.cost.shape
+
+    @property
+    def small(self) -> bool:
+        return self.cost.size <= SMALL_CELLS
+
+    @property
+    def free_fraction(self) -> float:
+        return float(np.mean(self.cost == FREE))
+
+
+def _main_component(free: np.ndarray) -> np.ndarray:
+    """Mask of the largest 4-connected free component."""
+    labels, count = ndimage.label(free)  # default structure: 4-connected
+    if count == 0:
+        raise ValueError("map has no free cell")
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    return labels == int(np.argmax(sizes))
+
+
+def _corner_endpoints(free: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]]:
+    """The main component's cells nearest the top-left and bottom-right corners."""
+    component = _main_component(free)
+    ys, xs = np.nonzero(component)
+    s = xs + ys
+    i, j = int(np.argmin(s)), int(np.argmax(s))
+    return (int(xs[i]), int(ys[i])), (int(xs[j]), int(ys[j]))
+
+
+def random_map(n: int, density: float = 0.25, seed: int = 1) -> BenchMap:
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((n, n)) < density
+    cost = np.where(blocked, LETHAL, FREE).astype(np.uint8)
+    start, goal = _corner_endpoints(~blocked)
+    return BenchMap(
+        f"random{n}",
+        cost,
+        start,
+        goal,
+        f"{n}x{n}, {density:.0%} random obstacles (seed {seed})",
+        big=n >= 1000,
+    )
+
+
+@njit(cache=True)
+def _carve_maze(m, choices, cost):
+    """Recursive backtracker with an explicit stack over an m x m lattice of nodes at
+    even cells (2i, 2j); ``choices`` are the random draws, consumed in order."""
+    visited = np.zeros(m * m, dtype=np.uint8)
+    stack = np.empty(m * m, dtype=np.int64)
+    candidates = np.empty(4, dtype=np.int64)
+    dx = (1, 0, -1, 0)
+    dy = (0, 1, 0, -1)
+    top = 0
+    stack[0] = 0
+    visited[0] = 1
+    cost[0, 0] = 0
+    r = 0
+    while top >= 0:
+        node = stack[top]
+        y = node // m
+        x = node - y * m
+        count = 0
+        for d in range(4):
+            nx = x + dx[d]
+            ny = y + dy[d]
+            if 0 <= nx < m and 0 <= ny < m and visited[ny * m + nx] == 0:
+                candidates[count] = d
+                count += 1
+        if count == 0:
+            top -= 1
+            continue
+        d = candidates[choices[r] % count]
+        r += 1
+        nx = x + dx[d]
+        ny = y + dy[d]
+        cost[2 * y + dy[d], 2 * x + dx[d]] = 0  # the wall between the two nodes
+        cost[2 * ny, 2 * nx] = 0
+        visited[ny * m + nx] = 1
+        top += 1
+        stack[top] = ny * m + nx
+
+
+def maze_map(n: int, seed: int = 2) -> BenchMap:
+    """A perfect maze (exactly one path between two cells) with 1-cell corridors and
+    walls; nodes at even coordinates, so an even ``n`` leaves the last row and column
+    as wall."""
+    m = (n + 1) // 2
+    cost = np.full((n, n), LETHAL, dtype=np.uint8)
+    choices = np.random.default_rng(seed).integers(0, 2**31, size=m * m, dtype=np.int64)
+    _carve_maze(m, choices, cost)
+    last = 2 * (m - 1)
+    return BenchMap(
+        f"maze{n}",
+        cost,
+        (0, 0),
+        (last, last),
+        f"{n}x{n} perfect maze, 1-cell corridors (recursive backtracker, seed {seed})",
+        big=n >= 1000,
+    )
+
+
+def open_map(n: int = 2000, rectangles: int = 8, seed: int = 3) -> BenchMap:
+    """Mostly open: a few seeded rectangles, one of them across the main diagonal so the
+    corner-to-corner search has to go round it."""
+    rng = np.random.default_rng(seed)
+    blocked = np.zeros((n, n), dtype=bool)
+    for _ in range(rectangles):
+        w, h = (int(v) for v in rng.integers(n // 20, n // 4, size=2))
+        x, y = (int(v) for v in rng.integers(0, n - n // 20, size=2))
+        blocked[y : y + h, x : x + w] = True
+    c = n // 2
+    blocked[c - n // 5 : c + n // 5, c - n // 40 : c + n // 40] = True  # wall across the diagonal
+    blocked[c - n // 40 : c + n // 40, c - n // 5 : c + n // 5] = True
+    corner = n // 20
+    blocked[:corner, :corner] = False
+    blocked[-corner:, -corner:] = False
+    cost = np.where(blocked, LETHAL, FREE).astype(np.uint8)
+    start, goal = _corner_endpoints(~blocked)
+    return BenchMap(
+        f"open{n}",
+        cost,
+        start,
+        goal,
+        f"{n}x{n} mostly open, {rectangles} random rectangles and a cross on the diagonal "
+        f"(seed {seed})",
+        big=True,
+    )
+
+
+def shared_movingai_dir() -> Path:
+    """``../shared/data/movingai`` next to the repository, or ``$WAYPLAN_SHARED_DATA/movingai``."""
+    env = os.environ.get("WAYPLAN_SHARED_DATA")
+    base = Path(env) if env else REPO_ROOT.parent / "shared" / "data"
+    return base / "movingai"
+
+
+def _hardest_scenario(path: Path) -> tuple[tuple[int, int], tuple[int, int], float]:
+    """The scenario line with the longest optimal path (first of equals)."""
+    best: tuple[tuple[int, int], tuple[int, int], float] | None = None
+    for line in path.read_text().splitlines()[1:]:
+        parts = line.split("\t")
+        if len(parts) < 9:
+            continue
+        sx, sy, gx, gy = (int(v) for v in parts[4:8])
+        optimal = float(parts[8])
+        if best is None or optimal > best[2]:
+            best = ((sx, sy), (gx, gy), optimal)
+    if best is None:
+        raise ValueError(f"{path}: no scenario lines")
+    return best
+
+
+def movingai_map(path: Path) -> BenchMap:
+    """A ``.map`` decoded by the service's own loader, with its hardest scenario line
+    (from the ``.map.scen`` beside it) as start and goal."""
+    from wayplan.maps.movingai import decode_movingai
+    from wayplan.models import MovingAIMap
+
+    spec = MovingAIMap(kind="movingai", text=path.read_text())
+    grid = decode_movingai(spec, max_cells=10**8)
+    start, goal, optimal = _hardest_scenario(path.with_name(path.name + ".scen"))
+    h, w = grid.cost.shape
+    return BenchMap(
+        path.stem,
+        np.array(grid.cost),
+        start,
+        goal,
+        f"Moving AI {path.name} ({w}x{h}), hardest scenario line (optimal {optimal:g})",
+        optimal=optimal,
+    )
+
+
+def movingai_paths(directory: Path | None = None) -> list[Path]:
+    """Every ``.map`` with a ``.map.scen`` in the shared folder, smallest file first."""
+    directory = directory or shared_movingai_dir()
+    if not directory.is_dir():
+        return []
+    paths = [p for p in directory.glob("*.map") if p.with_name(p.name + ".scen").is_file()]
+    return sorted(paths, key=lambda p: (p.stat().st_size, p.name))
+
+
+def catalogue(*, movingai_limit: int | None = None) -> list[tuple[str, Callable[[], BenchMap]]]:
+    """(name, factory) for every benchmark map, so a run builds only the maps it uses."""
+    entries: list[tuple[str, Callable[[], BenchMap]]] = [
+        ("random1000", lambda: random_map(1000)),
+        ("maze1000", lambda: maze_map(1000)),
+        ("open2000", lambda: open_map(2000)),
+        ("random200", lambda: random_map(200)),
+        ("maze200", lambda: maze_map(200)),
+    ]
+    for path in movingai_paths()[:movingai_limit]:
+        entries.append((path.stem, lambda path=path: movingai_map(path)))
+    return entries
