@@ -16,6 +16,7 @@ from typing import Literal
 from pydantic import BaseModel
 
 from wayplan import models
+from wayplan.transports import zenoh_protocol
 
 Mode = Literal["validation", "serialization"]
 
@@ -29,6 +30,10 @@ MODELS: dict[str, tuple[type[BaseModel], Mode]] = {
     "ErrorReply": (models.ErrorReply, "serialization"),
     "HealthReply": (models.HealthReply, "serialization"),
     "ReadinessReply": (models.ReadinessReply, "serialization"),
+    # Zenoh-only replies: the streamed plan replies and the robot-channel status
+    "Accepted": (zenoh_protocol.Accepted, "serialization"),
+    "Progress": (zenoh_protocol.Progress, "serialization"),
+    "RobotStatus": (zenoh_protocol.RobotStatus, "serialization"),
 }
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"

@@ -1,0 +1,175 @@
+"""HTTP clients on httpx: :class:`HttpClient` (blocking) and :class:`AsyncHttpClient`.
+
+Both speak ``docs/http.md``: ``POST /v1/plan``, ``POST /v1/validate-path``,
+``GET /v1/planners`` and ``GET /v1/maps``. An error reply raises
+:class:`~wayplan_client.errors.WayplanError` with the service's code; a connection
+failure raises it with ``UNAVAILABLE`` and a timeout with ``TIMEOUT``.
+"""
+
+from __future__ import annotations
+
+import gzip
+from typing import Any, TypeVar
+
+import httpx
+from pydantic import BaseModel, TypeAdapter
+
+from wayplan.models import (
+    BuiltinMapInfo,
+    PlannerInfo,
+    PlanRequest,
+    PlanResult,
+    ValidatePathRequest,
+    ValidatePathResult,
+)
+from wayplan_client import _requests
+from wayplan_client.errors import TIMEOUT, UNAVAILABLE, WayplanError
+
+T = TypeVar("T")
+
+DEFAULT_URL = "http://127.0.0.1:8000"
+_PLANNERS = TypeAdapter(list[PlannerInfo])
+_MAPS = TypeAdapter(list[BuiltinMapInfo])
+# Compressing costs ~10 ms per MB of JSON; below this a body goes as it is.
+GZIP_MIN_BYTES = 256 * 1024
+
+
+class _Calls:
+    """What both clients share: building the request and reading the reply."""
+
+    def __init__(self, *, compress: bool) -> None:
+        self.compress = compress
+
+    def post_args(self, path: str, payload: bytes) -> dict[str, Any]:
+        headers = {"Content-Type": "application/json"}
+        if self.compress and len(payload) >= GZIP_MIN_BYTES:
+            payload = gzip.compress(payload, compresslevel=1)
+            headers["Content-Encoding"] = "gzip"
+        return {"method": "POST", "url": path, "content": payload, "headers": headers}
+
+    @staticmethod
+    def parse(response: httpx.Response, adapter: type[BaseModel] | TypeAdapter) -> Any:
+        if response.status_code != 200:
+            raise WayplanError.from_body(response.content, http_status=response.status_code)
+        if isinstance(adapter, TypeAdapter):
+            return adapter.validate_json(response.content)
+        return adapter.model_validate_json(response.content)
+
+
+def _transport_error(exc: httpx.TransportError, url: str) -> WayplanError:
+    if isinstance(exc, httpx.TimeoutException):
+        return WayplanError(TIMEOUT, f"no reply from {url}: {exc}")
+    return WayplanError(UNAVAILABLE, f"cannot reach {url}: {exc}")
+
+
+class HttpClient:
+    """Blocking client. ``compress=True`` gzips request bodies of 256 KiB and more."""
+
+    def __init__(
+        self,
+        base_url: str = DEFAULT_URL,
+        *,
+        timeout_s: float = 30.0,
+        compress: bool = False,
+        client: httpx.Client | None = None,
+    ) -> None:
+        self.base_url = base_url
+        self._calls = _Calls(compress=compress)
+        self._own = client is None
+        self._http = client or httpx.Client(base_url=base_url, timeout=timeout_s)
+
+    def plan(self, request: PlanRequest | dict | None = None, /, **fields: Any) -> PlanResult:
+        """Plan a path: a PlanRequest, a dict of its fields, or the fields as keywords."""
+        return self._post("/v1/plan", _requests.body(request, fields), PlanResult)
+
+    def validate_path(
+        self, request: ValidatePathRequest | dict | None = None, /, **fields: Any
+    ) -> ValidatePathResult:
+        return self._post("/v1/validate-path", _requests.body(request, fields), ValidatePathResult)
+
+    def planners(self) -> list[PlannerInfo]:
+        return self._get("/v1/planners", _PLANNERS)
+
+    def maps(self) -> list[BuiltinMapInfo]:
+        return self._get("/v1/maps", _MAPS)
+
+    def _post(self, path: str, payload: bytes, model: Any) -> Any:
+        try:
+            response = self._http.request(**self._calls.post_args(path, payload))
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        return self._calls.parse(response, model)
+
+    def _get(self, path: str, model: Any) -> Any:
+        try:
+            response = self._http.get(path)
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        return self._calls.parse(response, model)
+
+    def close(self) -> None:
+        if self._own:
+            self._http.close()
+
+    def __enter__(self) -> HttpClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class AsyncHttpClient:
+    """The same methods as :class:`HttpClient`, as coroutines."""
+
+    def __init__(
+        self,
+        base_url: str = DEFAULT_URL,
+        *,
+        timeout_s: float = 30.0,
+        compress: bool = False,
+        client: httpx.AsyncClient | None = None,
+    ) -> None:
+        self.base_url = base_url
+        self._calls = _Calls(compress=compress)
+        self._own = client is None
+        self._http = client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
+
+    async def plan(self, request: PlanRequest | dict | None = None, /, **fields: Any) -> PlanResult:
+        return await self._post("/v1/plan", _requests.body(request, fields), PlanResult)
+
+    async def validate_path(
+        self, request: ValidatePathRequest | dict | None = None, /, **fields: Any
+    ) -> ValidatePathResult:
+        return await self._post(
+            "/v1/validate-path", _requests.body(request, fields), ValidatePathResult
+        )
+
+    async def planners(self) -> list[PlannerInfo]:
+        return await self._get("/v1/planners", _PLANNERS)
+
+    async def maps(self) -> list[BuiltinMapInfo]:
+        return await self._get("/v1/maps", _MAPS)
+
+    async def _post(self, path: str, payload: bytes, model: Any) -> Any:
+        try:
+            response = await self._http.request(**self._calls.post_args(path, payload))
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        return self._calls.parse(response, model)
+
+    async def _get(self, path: str, model: Any) -> Any:
+        try:
+            response = await self._http.get(path)
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        return self._calls.parse(response, model)
+
+    async def aclose(self) -> None:
+        if self._own:
+            await self._http.aclose()
+
+    async def __aenter__(self) -> AsyncHttpClient:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.aclose()

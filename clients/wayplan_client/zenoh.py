@@ -1,0 +1,321 @@
+"""Zenoh client: the same calls as the HTTP clients, plus ``plan_stream``, spread over replicas.
+
+The client watches the replicas' liveliness tokens (``<ns>/alive/<id>``), sends each
+query to the next live replica in turn (``<ns>/replica/<id>/<service>``), and retries
+on another replica when the one it asked dies, leaves, times out or is BUSY. The
+service is stateless, so a retried request is simply answered again. Every ``get``
+uses ``ConsolidationMode.NONE``, without which Zenoh would hold back all but the last
+reply of a plan stream.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import threading
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import zenoh
+from pydantic import BaseModel, TypeAdapter
+
+from wayplan.models import (
+    PlannerInfo,
+    PlanRequest,
+    PlanResult,
+    ValidatePathRequest,
+    ValidatePathResult,
+)
+from wayplan.transports.zenoh_protocol import (
+    KIND_ACCEPTED,
+    KIND_PROGRESS,
+    KIND_RESULT,
+    Accepted,
+    Keys,
+    Progress,
+    parse_attachment,
+)
+from wayplan_client import _requests
+from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
+
+log = logging.getLogger("wayplan_client.zenoh")
+
+StreamItem = Accepted | Progress | PlanResult
+_PLANNERS = TypeAdapter(list[PlannerInfo])
+# Error codes worth another replica: it is overloaded or shutting down.
+_RETRY_CODES = frozenset({"BUSY"})
+
+
+class _Failover(Exception):
+    """This attempt failed in a way another replica may not: try the next one."""
+
+    def __init__(self, error: WayplanError) -> None:
+        super().__init__(error.message)
+        self.error = error
+
+
+def client_config(
+    connect: Sequence[str], *, mode: str = "peer", listen: Sequence[str] = ()
+) -> zenoh.Config:
+    """A config that connects to ``connect`` only: no multicast scouting, no listener."""
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    if mode != "client":
+        config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    return config
+
+
+class ZenohClient:
+    """``plan``, ``plan_stream``, ``validate_path`` and ``planners`` over Zenoh.
+
+    Give ``connect`` endpoints (the service's listener, or a router), a ready
+    ``config``, or an open ``session`` (which the client then leaves open on close).
+    ``timeout_s`` bounds each attempt; ``max_attempts`` replicas are tried per call.
+    ``answered`` counts the results each replica sent.
+    """
+
+    def __init__(
+        self,
+        connect: str | Sequence[str] = ("tcp/127.0.0.1:7447",),
+        *,
+        namespace: str = "wayplan",
+        mode: str = "peer",
+        config: zenoh.Config | None = None,
+        session: zenoh.Session | None = None,
+        timeout_s: float = 30.0,
+        discovery_timeout_s: float = 5.0,
+        max_attempts: int = 3,
+    ) -> None:
+        if isinstance(connect, str):
+            connect = [part.strip() for part in connect.split(",") if part.strip()]
+        self.keys = Keys(namespace)
+        self.timeout_s = timeout_s
+        self.discovery_timeout_s = discovery_timeout_s
+        self.max_attempts = max(1, max_attempts)
+        self.answered: Counter[str] = Counter()
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)
+        self._replicas: set[str] = set()
+        self._watchers: dict[str, set[_Watch]] = {}
+        self._turn = 0
+        self._own_session = session is None
+        self._session = session or zenoh.open(config or client_config(connect, mode=mode))
+        self._liveliness = self._session.liveliness().declare_subscriber(
+            self.keys.alive_any, self._on_liveliness, history=True
+        )
+
+    # ------------------------------------------------------------- the API
+
+    def plan(self, request: PlanRequest | dict | None = None, /, **fields: Any) -> PlanResult:
+        """Plan a path; returns the final result (the stream's last reply)."""
+        for item in self.plan_stream(request, **fields):
+            if isinstance(item, PlanResult):
+                return item
+        raise WayplanError(PROTOCOL, "the plan stream ended without a result")
+
+    def plan_stream(
+        self, request: PlanRequest | dict | None = None, /, **fields: Any
+    ) -> Iterator[StreamItem]:
+        """Yield ``Accepted``, then ``Progress`` (at most every 100 ms), then ``PlanResult``.
+
+        After a failover the new replica's ``Accepted`` follows the old one's replies.
+        """
+        payload = _requests.body(request, fields)
+        for kind, body, replica in self._exchange("plan", payload):
+            if kind == KIND_ACCEPTED:
+                yield _parse(Accepted, body, replica)
+            elif kind == KIND_PROGRESS:
+                yield _parse(Progress, body, replica)
+            else:
+                yield _parse(PlanResult, body, replica)
+
+    def validate_path(
+        self, request: ValidatePathRequest | dict | None = None, /, **fields: Any
+    ) -> ValidatePathResult:
+        payload = _requests.body(request, fields)
+        for _, body, replica in self._exchange("validate-path", payload):
+            return _parse(ValidatePathResult, body, replica)
+        raise WayplanError(PROTOCOL, "validate-path ended without a result")
+
+    def planners(self) -> list[PlannerInfo]:
+        for _, body, replica in self._exchange("planners", None):
+            return _parse(_PLANNERS, body, replica)
+        raise WayplanError(PROTOCOL, "planners ended without a result")
+
+    def replicas(self) -> list[str]:
+        """The replicas whose liveliness token is up, sorted."""
+        with self._lock:
+            return sorted(self._replicas)
+
+    def wait_for_replicas(self, count: int = 1, timeout_s: float = 10.0) -> bool:
+        """Wait until at least ``count`` replicas are live; False on timeout."""
+        with self._changed:
+            return self._changed.wait_for(lambda: len(self._replicas) >= count, timeout_s)
+
+    def close(self) -> None:
+        with contextlib.suppress(zenoh.ZError):  # the session may already be closed
+            self._liveliness.undeclare()
+        if self._own_session:
+            self._session.close()
+
+    def __enter__(self) -> ZenohClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---------------------------------------------------------- replicas
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        replica = self.keys.replica_of_alive(str(sample.key_expr))
+        if replica is None:
+            return
+        with self._changed:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._replicas.add(replica)
+            else:
+                self._replicas.discard(replica)
+                for watch in self._watchers.get(replica, ()):
+                    watch.replica_left()
+            self._changed.notify_all()
+
+    def _pick(self, exclude: set[str]) -> str | None:
+        """The next live replica in turn, skipping ``exclude``; on a first try, waits up
+        to ``discovery_timeout_s`` for a first token."""
+        with self._changed:
+            if not self._replicas and not exclude:
+                self._changed.wait_for(lambda: bool(self._replicas), self.discovery_timeout_s)
+            candidates = sorted(self._replicas - exclude)
+            if not candidates:
+                return None
+            replica = candidates[self._turn % len(candidates)]
+            self._turn += 1
+            return replica
+
+    # ---------------------------------------------------------- exchange
+
+    def _exchange(self, service: str, payload: bytes | None) -> Iterator[tuple[str, bytes, str]]:
+        """(kind, payload, replica) of each reply, failing over between replicas."""
+        tried: set[str] = set()
+        last: WayplanError | None = None
+        for _ in range(self.max_attempts):
+            replica = self._pick(tried)
+            if replica is None and tried:
+                break
+            # No token seen at all: let Zenoh route the shared key to some replica.
+            key = (
+                self.keys.service(service)
+                if replica is None
+                else self.keys.replica_service(replica, service)
+            )
+            try:
+                yield from self._attempt(key, payload, replica)
+                return
+            except _Failover as failover:
+                last = failover.error
+                tried.add(replica or key)
+                log.info("wayplan %s on %s failed (%s); trying another replica", service, key, last)
+        raise last or WayplanError(UNAVAILABLE, "no live wayplan replica to ask")
+
+    def _attempt(
+        self, key: str, payload: bytes | None, replica: str | None
+    ) -> Iterator[tuple[str, bytes, str]]:
+        watch = _Watch(_cancellation_token())
+        finished = False
+        self._watch(replica, watch)
+        try:
+            options: dict[str, Any] = {}
+            if watch.cancel is not None:
+                options["cancellation_token"] = watch.cancel
+            # Zenoh's default channel, read in this thread: no thread per query. The
+            # iteration ends when the replica finalises the query, when the link to it
+            # drops, when ``timeout`` passes (after a "Timeout" error reply) or when the
+            # replica's token goes away (_Watch cancels the get).
+            replies = self._session.get(
+                key,
+                payload=payload,
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=self.timeout_s,
+                **options,
+            )
+            for reply in replies:
+                sample = reply.ok
+                if sample is None:
+                    error = _reply_error(reply.err, replica)
+                    if error.code in _RETRY_CODES or error.code == TIMEOUT:
+                        raise _Failover(error)
+                    raise error
+                attachment = sample.attachment
+                fields = parse_attachment(attachment.to_bytes() if attachment else None)
+                kind = fields.get("kind", KIND_RESULT)
+                answered_by = fields.get("replica", replica or "")
+                if kind == KIND_RESULT:
+                    finished = True
+                    with self._lock:
+                        self.answered[answered_by] += 1
+                yield kind, sample.payload.to_bytes(), answered_by
+                if finished:
+                    return
+            why = (
+                f"replica {replica} left while answering"
+                if watch.gone
+                else f"{key} finished without a result (no replica there, or it died)"
+            )
+            raise _Failover(WayplanError(UNAVAILABLE, why, replica=replica))
+        finally:
+            if watch.cancel is not None and not finished:
+                watch.cancel.cancel()
+            self._unwatch(replica, watch)
+
+    def _watch(self, replica: str | None, watch: _Watch) -> None:
+        if replica is not None:
+            with self._lock:
+                self._watchers.setdefault(replica, set()).add(watch)
+
+    def _unwatch(self, replica: str | None, watch: _Watch) -> None:
+        if replica is not None:
+            with self._lock:
+                self._watchers.get(replica, set()).discard(watch)
+
+
+class _Watch:
+    """One attempt in flight on a replica; cancelled when that replica's token goes away."""
+
+    __slots__ = ("cancel", "gone")
+
+    def __init__(self, cancel: Any) -> None:
+        self.cancel = cancel
+        self.gone = False
+
+    def replica_left(self) -> None:
+        self.gone = True
+        if self.cancel is not None:
+            self.cancel.cancel()
+
+
+def _reply_error(reply_error: zenoh.ReplyError | None, replica: str | None) -> WayplanError:
+    body = reply_error.payload.to_bytes() if reply_error is not None else b""
+    error = WayplanError.from_body(body, replica=replica)
+    if error.code == PROTOCOL and body.strip().lower() == b"timeout":
+        # Zenoh itself answers "Timeout" when the get's timeout passes.
+        return WayplanError(TIMEOUT, "the query timed out", replica=replica)
+    return error
+
+
+def _cancellation_token() -> Any:
+    token_type = getattr(zenoh, "CancellationToken", None)  # unstable in zenoh-python
+    return token_type() if token_type is not None else None
+
+
+def _parse(model: type[BaseModel] | TypeAdapter, body: bytes, replica: str | None) -> Any:
+    try:
+        if isinstance(model, TypeAdapter):
+            return model.validate_json(body)
+        return model.model_validate_json(body)
+    except ValueError as exc:  # pydantic's ValidationError is a ValueError
+        raise WayplanError(PROTOCOL, f"malformed reply: {exc}", replica=replica) from None

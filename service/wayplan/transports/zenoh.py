@@ -1,0 +1,516 @@
+"""Zenoh transport: queryables, streamed plan replies, robot channels, a liveliness token.
+
+Thin like the HTTP one: decode with :mod:`wayplan.transports.codec`, call the engine
+on the shared :class:`~wayplan.workers.WorkerPool`, encode. Zenoh callbacks only
+check the payload size and submit; decoding, planning and every reply happen on a
+worker thread, which keeps the :class:`zenoh.Query` alive until it has replied and
+then drops it (finalising the query for the client). ``docs/zenoh.md`` is the
+protocol; :mod:`wayplan.transports.zenoh_protocol` holds its keys and models.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import zenoh
+from pydantic import TypeAdapter
+
+from wayplan.engine import Engine
+from wayplan.errors import Busy, ErrorCode, InvalidRequest, PayloadTooLarge, RequestError
+from wayplan.models import PlannerInfo, PlanRequest, ValidatePathRequest
+from wayplan.planners import registry
+from wayplan.settings import WayplanSettings
+from wayplan.transports import codec
+from wayplan.transports.zenoh_config import build_config
+from wayplan.transports.zenoh_protocol import (
+    KIND_ACCEPTED,
+    KIND_PROGRESS,
+    KIND_RESULT,
+    SERVICES,
+    STATUS_ACCEPTED,
+    Accepted,
+    Keys,
+    Progress,
+    RobotStatus,
+    attachment,
+    check_chunk,
+    owner,
+)
+from wayplan.workers import WorkerPool
+
+log = logging.getLogger("wayplan.zenoh")
+
+JSON = zenoh.Encoding.APPLICATION_JSON
+# Payload encodings taken as JSON text; anything else is INVALID_REQUEST. A plain
+# ``session.get(payload=...)`` without an encoding sends zenoh/bytes.
+JSON_LIKE = frozenset(
+    {"application/json", "text/json", "zenoh/bytes", "zenoh/string", "text/plain"}
+)
+_PLANNERS = TypeAdapter(list[PlannerInfo])
+# After the grace period, canceled searches stop within one kernel slice (~ms).
+_CANCEL_WAIT_S = 2.0
+
+
+def _ms(since: float) -> float:
+    return round((time.perf_counter() - since) * 1000.0, 3)
+
+
+@dataclass(eq=False)
+class _Job:
+    """One unit of work on the pool: a query to answer or a robot request to publish for."""
+
+    key: str
+    service: str
+    size: int
+    query: zenoh.Query | None = None
+    payload: zenoh.ZBytes | None = None
+    encoding: zenoh.Encoding | None = None
+    robot_id: str | None = None
+    received: float = field(default_factory=time.perf_counter)
+    cancel: threading.Event = field(default_factory=threading.Event)
+    future: Future | None = None
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+class ZenohTransport:
+    """One Zenoh session serving the shared and the per-replica keys.
+
+    ``start()`` opens the session and declares everything; ``close()`` stops new
+    work, lets in-flight work finish within the grace period (then cancels it),
+    undeclares the liveliness token and closes the session.
+    """
+
+    progress_interval_s = 0.1
+
+    def __init__(self, settings: WayplanSettings, engine: Engine, pool: WorkerPool) -> None:
+        self.settings = settings
+        self.engine = engine
+        self.pool = pool
+        self.keys = Keys(settings.zenoh_namespace)
+        self.replica_id = check_chunk(settings.replica_id, "replica id")
+        self._lock = threading.Lock()
+        self._idle = threading.Condition(self._lock)
+        self._jobs: set[_Job] = set()
+        self._accepting = False
+        self._session: zenoh.Session | None = None
+        self._declared: list[Any] = []
+        self._liveliness: Any = None
+        self._token: zenoh.LivelinessToken | None = None
+        self._live: set[str] = {self.replica_id}
+        self._services: dict[str, Callable[[_Job, bytes], str]] = {
+            "plan": self._serve_plan,
+            "validate-path": self._serve_validate_path,
+            "planners": self._serve_planners,
+        }
+
+    # ------------------------------------------------------------ lifecycle
+
+    @property
+    def is_up(self) -> bool:
+        session = self._session
+        return self._accepting and session is not None and not session.is_closed()
+
+    def start(self) -> None:
+        if self._session is not None:
+            raise RuntimeError("the Zenoh transport is already started")
+        session = zenoh.open(build_config(self.settings))
+        self._session = session
+        try:
+            # Peers first, so the robot-channel owner is known before requests arrive.
+            self._liveliness = session.liveliness().declare_subscriber(
+                self.keys.alive_any, self._on_liveliness, history=True
+            )
+            self._accepting = True
+            for service in SERVICES:
+                for key in (
+                    self.keys.service(service),
+                    self.keys.replica_service(self.replica_id, service),
+                ):
+                    # complete=True: Zenoh sends a query on the shared key to one replica.
+                    queryable = session.declare_queryable(
+                        key, partial(self._on_query, key, service), complete=True
+                    )
+                    self._declared.append(queryable)
+            self._declared.append(
+                session.declare_subscriber(self.keys.robot_request_any, self._on_robot_request)
+            )
+            self._token = session.liveliness().declare_token(self.keys.alive(self.replica_id))
+        except BaseException:
+            self._accepting = False
+            self._session, self._declared, self._liveliness = None, [], None
+            _quietly(session.close)
+            raise
+        settings = self.settings
+        where = (
+            f"config file {settings.zenoh_config_file}"
+            if settings.zenoh_config_file
+            else f"mode {settings.zenoh_mode}, listen {','.join(settings.zenoh_listen) or '-'}, "
+            f"connect {','.join(settings.zenoh_connect) or '-'}"
+        )
+        log.info("zenoh replica %s up under %s/: %s", self.replica_id, self.keys.namespace, where)
+
+    def close(self, grace_s: float = 5.0) -> None:
+        with self._lock:
+            session = self._session
+            if session is None:
+                return
+            self._accepting = False
+            declared, self._declared = self._declared, []
+        for entity in declared:  # stop taking new work
+            _quietly(entity.undeclare)
+        self.wait_idle(max(0.0, grace_s))
+        with self._lock:
+            leftover = list(self._jobs)
+        if leftover:
+            log.warning("zenoh shutdown: canceling %d job(s) after %.1f s", len(leftover), grace_s)
+            for job in leftover:
+                job.cancel.set()  # a running search stops at its next slice
+                if job.future is not None:
+                    job.future.cancel()  # a queued one never starts; _done answers BUSY
+            self.wait_idle(_CANCEL_WAIT_S)
+        if self._token is not None:
+            _quietly(self._token.undeclare)
+            self._token = None
+        if self._liveliness is not None:
+            _quietly(self._liveliness.undeclare)
+            self._liveliness = None
+        _quietly(session.close)
+        self._session = None
+        log.info("zenoh replica %s closed", self.replica_id)
+
+    def wait_idle(self, timeout_s: float) -> bool:
+        """Wait until no job of this transport is queued or running; False on timeout."""
+        with self._idle:
+            return self._idle.wait_for(lambda: not self._jobs, timeout=timeout_s)
+
+    # ------------------------------------------------------------- replicas
+
+    def live_replicas(self) -> list[str]:
+        with self._lock:
+            return sorted(self._live)
+
+    def owns(self, robot_id: str) -> bool:
+        return owner(robot_id, self.live_replicas()) == self.replica_id
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        replica = self.keys.replica_of_alive(str(sample.key_expr))
+        if replica is None or replica == self.replica_id:
+            return
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._live.add(replica)
+            else:
+                self._live.discard(replica)
+            live = sorted(self._live)
+        log.info("zenoh replicas now %s", ",".join(live))
+
+    # ------------------------------------------------------------ admission
+
+    def _admit(self, job: _Job, run: Callable[[_Job], None]) -> None:
+        """Queue ``job`` on the pool or raise Busy at once (full pool, or shutting down)."""
+        with self._lock:
+            if not self._accepting:
+                raise Busy("this replica is shutting down", {"retry_after_s": 1})
+            job.future = self.pool.submit(run, job)
+            self._jobs.add(job)
+        job.future.add_done_callback(partial(self._done, job))
+
+    def _done(self, job: _Job, future: Future) -> None:
+        if future.cancelled():  # never ran: the pool or close() dropped it
+            busy = Busy("this replica is shutting down", {"retry_after_s": 1})
+            if job.query is not None:
+                self._reply_error(job.query, busy)
+                _quietly(job.query.drop)
+            elif job.robot_id is not None:
+                self._publish_status(job.robot_id, None, busy.code.value, busy.message)
+        with self._idle:
+            self._jobs.discard(job)
+            self._idle.notify_all()
+
+    def _check_size(self, size: int) -> None:
+        limit = self.settings.max_body_bytes
+        if size > limit:
+            raise PayloadTooLarge(
+                f"the payload exceeds the limit of {limit} bytes",
+                {"max_body_bytes": limit, "received_at_least": size},
+            )
+
+    # -------------------------------------------------------------- queries
+
+    def _on_query(self, key: str, service: str, query: zenoh.Query) -> None:
+        """Zenoh callback: size check and hand-off only; never blocks, never raises."""
+        payload = query.payload
+        size = len(payload) if payload is not None else 0
+        try:
+            self._check_size(size)
+            self._admit(_Job(key, service, size, query=query), self._run_query)
+        except RequestError as exc:
+            self._log(
+                logging.WARNING, key=key, bytes=size, status=exc.code.value, error=exc.message[:200]
+            )
+            self._reply_error(query, exc)
+            _quietly(query.drop)
+
+    def _run_query(self, job: _Job) -> None:
+        query = job.query
+        assert query is not None
+        job.fields.update(key=job.key, bytes=job.size, queue_ms=_ms(job.received))
+        level = logging.INFO
+        try:
+            _check_encoding(query.encoding)
+            payload = query.payload
+            body = payload.to_bytes() if payload is not None else b""
+            job.fields["status"] = self._services[job.service](job, body)
+        except RequestError as exc:
+            level = logging.WARNING
+            job.fields.update(status=exc.code.value, error=exc.message[:200])
+            self._reply_error(query, exc)
+        except Exception as exc:  # a bug, never the client's input: answer INTERNAL
+            log.exception("zenoh query on %s failed", job.key)
+            job.fields["status"] = ErrorCode.INTERNAL.value
+            self._reply_error(query, exc)
+        finally:
+            _quietly(query.drop)  # finalise: the client's get ends here
+            job.fields["total_ms"] = _ms(job.received)
+            self._log(level, **job.fields)
+
+    def _reply(self, job: _Job, kind: str, body: bytes) -> None:
+        assert job.query is not None
+        ok = _quietly(
+            job.query.reply,
+            job.key,
+            body,
+            encoding=JSON,
+            attachment=attachment(kind, self.replica_id),
+        )
+        if not ok:
+            job.cancel.set()  # nobody to send the rest to
+
+    def _reply_error(self, query: zenoh.Query, exc: Exception) -> None:
+        _quietly(query.reply_err, codec.encode_json(codec.error_body(exc)), encoding=JSON)
+
+    def _serve_plan(self, job: _Job, body: bytes) -> str:
+        request = codec.decode(PlanRequest, body)
+        if request.request_id is None:
+            request = request.model_copy(update={"request_id": uuid.uuid4().hex})
+        rid = request.request_id
+        assert rid is not None
+        spec = registry.get(request.planner)  # INVALID_PLANNER and bad options: before
+        spec.parse_options(request.options)  # "accepted", like any malformed request
+        job.fields.update(request_id=rid, planner=spec.name, map_kind=request.map.kind)
+        accepted = Accepted(request_id=rid, replica=self.replica_id, planner=spec.name)
+        self._reply(job, KIND_ACCEPTED, codec.encode(accepted))
+        result = self.engine.plan(
+            request, cancel=job.cancel, on_progress=self._progress_reporter(job, rid)
+        )
+        job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
+        self._reply(job, KIND_RESULT, codec.encode(result))
+        return result.status.value
+
+    def _progress_reporter(self, job: _Job, request_id: str) -> Callable[[int], None]:
+        last = time.monotonic()
+
+        def report(expanded: int) -> None:
+            nonlocal last
+            now = time.monotonic()
+            if now - last < self.progress_interval_s:
+                return
+            last = now
+            progress = Progress(
+                request_id=request_id,
+                replica=self.replica_id,
+                expanded=expanded,
+                elapsed_ms=_ms(job.received),
+            )
+            self._reply(job, KIND_PROGRESS, codec.encode(progress))
+
+        return report
+
+    def _serve_validate_path(self, job: _Job, body: bytes) -> str:
+        request = codec.decode(ValidatePathRequest, body)
+        job.fields["map_kind"] = request.map.kind
+        result = self.engine.validate_path(request)
+        self._reply(job, KIND_RESULT, codec.encode(result))
+        return "VALID" if result.valid else "INVALID"
+
+    def _serve_planners(self, job: _Job, body: bytes) -> str:
+        del body  # like GET /v1/planners, the query takes no payload
+        self._reply(job, KIND_RESULT, _PLANNERS.dump_json(self.engine.planners()))
+        return "OK"
+
+    # ------------------------------------------------------- robot channels
+
+    def _on_robot_request(self, sample: zenoh.Sample) -> None:
+        """Zenoh callback for ``<ns>/robot/*/plan/request``: only the owner takes it."""
+        key = str(sample.key_expr)
+        robot = self.keys.robot_of_request(key)
+        if robot is None or any(c in robot for c in "*$?#"):
+            log.warning("zenoh: ignoring a robot request on %s (no concrete robot id)", key)
+            return
+        if not self.owns(robot):
+            return
+        payload = sample.payload
+        size = len(payload)
+        try:
+            self._check_size(size)
+            job = _Job(
+                key, "robot", size, payload=payload, encoding=sample.encoding, robot_id=robot
+            )
+            self._admit(job, self._run_robot)
+        except RequestError as exc:
+            self._log(
+                logging.WARNING,
+                key=key,
+                robot_id=robot,
+                bytes=size,
+                status=exc.code.value,
+                error=exc.message[:200],
+            )
+            self._publish_status(robot, None, exc.code.value, exc.message, exc.details)
+
+    def _run_robot(self, job: _Job) -> None:
+        robot = job.robot_id
+        assert robot is not None and job.payload is not None
+        job.fields.update(key=job.key, robot_id=robot, bytes=job.size, queue_ms=_ms(job.received))
+        rid: str | None = None
+        level = logging.INFO
+        try:
+            _check_encoding(job.encoding)
+            body = job.payload.to_bytes()
+            try:
+                request = codec.decode(PlanRequest, body)
+            except InvalidRequest:
+                rid = _peek_request_id(body)
+                raise
+            rid = request.request_id or uuid.uuid4().hex
+            request = request.model_copy(update={"request_id": rid})
+            spec = registry.get(request.planner)
+            spec.parse_options(request.options)
+            job.fields.update(request_id=rid, planner=spec.name)
+            self._publish_status(robot, rid, STATUS_ACCEPTED, "")
+            result = self.engine.plan(request, cancel=job.cancel)
+            job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
+            self._publish(self.keys.robot_path(robot), KIND_RESULT, codec.encode(result))
+            self._publish_status(robot, rid, result.status.value, result.message)
+            job.fields["status"] = result.status.value
+        except RequestError as exc:
+            level = logging.WARNING
+            job.fields.update(status=exc.code.value, error=exc.message[:200])
+            self._publish_status(robot, rid, exc.code.value, exc.message, exc.details)
+        except Exception:  # a bug, never the robot's input
+            log.exception("zenoh robot request on %s failed", job.key)
+            job.fields["status"] = ErrorCode.INTERNAL.value
+            self._publish_status(robot, rid, ErrorCode.INTERNAL.value, "internal error")
+        finally:
+            job.fields["total_ms"] = _ms(job.received)
+            self._log(level, **job.fields)
+
+    def _publish(self, key: str, kind: str, body: bytes) -> None:
+        session = self._session
+        if session is not None:
+            _quietly(
+                session.put, key, body, encoding=JSON, attachment=attachment(kind, self.replica_id)
+            )
+
+    def _publish_status(
+        self, robot: str, request_id: str | None, status: str, message: str, details: Any = None
+    ) -> None:
+        report = RobotStatus(
+            robot_id=robot,
+            request_id=request_id,
+            status=status,
+            message=message,
+            details=details,
+            replica=self.replica_id,
+        )
+        self._publish(self.keys.robot_status(robot), "status", codec.encode(report))
+
+    # -------------------------------------------------------------- logging
+
+    def _log(self, level: int, **fields: Any) -> None:
+        """One structured line per query or robot request, like the HTTP transport's."""
+        if log.isEnabledFor(level):
+            line = {"transport": "zenoh", "replica": self.replica_id, **fields}
+            # The JSON formatter reads ``wayplan_fields``; other formatters get the text.
+            log.log(level, "%s", _JsonText(line), extra={"wayplan_fields": line})
+
+
+class _JsonText:
+    """A log message rendered as JSON only if a formatter asks for the text."""
+
+    __slots__ = ("fields",)
+
+    def __init__(self, fields: dict[str, Any]) -> None:
+        self.fields = fields
+
+    def __str__(self) -> str:
+        return json.dumps(self.fields, default=str)
+
+
+def _check_encoding(encoding: zenoh.Encoding | None) -> None:
+    if encoding is None:
+        return
+    name = str(encoding).split(";", 1)[0]
+    if name not in JSON_LIKE:
+        raise InvalidRequest(
+            f"unsupported payload encoding {name!r}; send application/json",
+            {"loc": ["encoding"], "encoding": str(encoding)},
+        )
+
+
+def _peek_request_id(body: bytes) -> str | None:
+    """A malformed request's own id, if it has a readable one, for the status reply."""
+    try:
+        value = json.loads(body)
+    except ValueError:  # also UnicodeDecodeError
+        return None
+    rid = value.get("request_id") if isinstance(value, dict) else None
+    return rid if isinstance(rid, str) and len(rid) <= 128 else None
+
+
+def _quietly(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> bool:
+    """Call a Zenoh operation that may fail because the peer or session is gone."""
+    try:
+        fn(*args, **kwargs)
+    except zenoh.ZError as exc:
+        log.debug("zenoh: %s failed: %s", getattr(fn, "__name__", fn), exc)
+        return False
+    return True
+
+
+# -------------------------------------------------------------- zenoh only
+
+
+def run_zenoh_service(settings: WayplanSettings) -> None:
+    """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
+    from wayplan.server import configure_logging
+
+    configure_logging(settings)
+    zenoh.try_init_log_from_env()
+    stop = threading.Event()
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)
+    }
+    try:
+        engine = Engine(settings)
+        engine.warmup()  # compile or load every kernel before the token says "alive"
+        with WorkerPool(settings.workers, settings.queue_length) as pool:
+            transport = ZenohTransport(settings, engine, pool)
+            transport.start()
+            try:
+                stop.wait()
+            finally:
+                transport.close(grace_s=settings.shutdown_grace_s)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,62 @@
+"""The service's Zenoh configuration, built from the settings (or read from a file).
+
+Kept apart from the transport, like ``examples/common/common.py`` in zenoh-python:
+the transport is handed a ready ``zenoh.Config``.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import zenoh
+
+from wayplan.settings import WayplanSettings
+
+
+def service_defaults(namespace: str) -> dict[str, Any]:
+    """Settings that keep one slow client from stalling the others.
+
+    A query's replies inherit its congestion control, and queries default to BLOCK: a
+    client that stops reading would block the worker sending to it for up to 5 s
+    (``block/wait_before_close``). So queries on our keys are switched to DROP on the
+    way in, and DROP waits long enough (20 ms per batch, 250 ms for a fragmented
+    message) that a reading client on a busy link still gets multi-megabyte replies.
+    """
+    return {
+        "qos/network": [
+            {
+                "id": "wayplan-replies-never-block",
+                "messages": ["query"],
+                "flows": ["ingress"],
+                "key_exprs": [f"{namespace}/**"],
+                "overwrite": {"congestion_control": "drop"},
+            }
+        ],
+        "transport/link/tx/queue/congestion_control/drop/wait_before_drop": 20_000,  # µs
+        "transport/link/tx/queue/congestion_control/drop/max_wait_before_drop_fragments": (
+            250_000  # µs
+        ),
+    }
+
+
+def build_config(settings: WayplanSettings) -> zenoh.Config:
+    """``settings.zenoh_config_file`` as is, or a config from the ``zenoh_*`` settings."""
+    if settings.zenoh_config_file:
+        return zenoh.Config.from_file(settings.zenoh_config_file)
+    values: dict[str, Any] = {
+        "mode": settings.zenoh_mode,
+        "connect/endpoints": list(settings.zenoh_connect),
+        "scouting/multicast/enabled": settings.zenoh_scouting,
+        **service_defaults(settings.zenoh_namespace.strip("/")),
+    }
+    if settings.zenoh_mode != "client":  # a client never listens
+        values["listen/endpoints"] = list(settings.zenoh_listen)
+    return config_from(values)
+
+
+def config_from(values: dict[str, Any]) -> zenoh.Config:
+    config = zenoh.Config()
+    for key, value in values.items():
+        config.insert_json5(key, json.dumps(value))
+    return config
