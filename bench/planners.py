@@ -130,25 +130,31 @@ def bucket_sweep(problem: GridProblem, diagonal: str) -> Case | None:
     ``wayplan.planners.astar._bucket_dijkstra_grid`` sizes them. None when the service
     has no bucket kernel."""
     try:
-        from wayplan.kernels.buckets import OVERFLOW, bucket_dijkstra_slice, bucket_start
+        from wayplan.kernels.buckets import (
+            OVERFLOW,
+            bucket_buffers,
+            bucket_dijkstra_slice,
+            bucket_ring,
+            bucket_start,
+        )
     except ImportError:
         return None
     opts = registry.get("dijkstra").options(diagonal=diagonal)
-    ring = int(math.sqrt(2.0) * (1.0 + problem.cost_scale)) + 2
-    h, w = problem.traversable.shape
-    capacity = 1 << max(12, int(8 * (w + h)).bit_length())
+    ring = bucket_ring(problem.cost_scale)
+    if ring is None:
+        return None
 
     def run():
         grid = PaddedGrid.build(problem, opts)
         work = grid.cells.copy()
         g = np.zeros(grid.size)
+        queue_cell, heads, tails, state = bucket_buffers(ring, *problem.traversable.shape)
         values = {
             **_grid_values(grid, work, g),
-            "queue_cell": np.empty((ring, capacity), dtype=np.int64),
-            "queue_g": np.empty((ring, capacity), dtype=np.float64),
-            "heads": np.zeros(ring, dtype=np.int64),
-            "tails": np.zeros(ring, dtype=np.int64),
-            "state": np.zeros(3, dtype=np.int64),
+            "queue_cell": queue_cell,
+            "heads": heads,
+            "tails": tails,
+            "state": state,
             "start": grid.goal,
         }
         bucket_start(*_bind(bucket_start, values))
@@ -158,7 +164,7 @@ def bucket_sweep(problem: GridProblem, diagonal: str) -> Case | None:
             status = bucket_dijkstra_slice(*args)
         if status == OVERFLOW:
             raise RuntimeError("bucket queue overflowed (the planner would fall back to the heap)")
-        return grid, work, g, int(values["state"][2])
+        return grid, work, g, int(state[2])
 
     return Case(run, lambda raw: _sweep_outcome(problem, *raw))
 

@@ -11,7 +11,13 @@ import pytest
 from reference import naive
 
 from wayplan.kernels import config as kc
-from wayplan.kernels.buckets import OVERFLOW, bucket_dijkstra_slice, bucket_start
+from wayplan.kernels.buckets import (
+    OVERFLOW,
+    bucket_buffers,
+    bucket_dijkstra_slice,
+    bucket_ring,
+    bucket_start,
+)
 from wayplan.kernels.layout import padded_cells
 from wayplan.kernels.neighbours import move_allowed, neighbour_table
 from wayplan.kernels.search import (
@@ -250,15 +256,13 @@ def test_trace_reproduces_the_cost(diagonal: int) -> None:
 
 
 def bucket_sweep(p: Padded, start: tuple[int, int], capacity: int, budget: int = 10**9):
-    ring = int(math.sqrt(2.0) * (1.0 + p.cost_scale)) + 2
+    ring = bucket_ring(p.cost_scale)
+    assert ring is not None
     work = p.cells.copy()
     g = np.zeros(work.size)
-    queue_cell = np.empty((ring, capacity), dtype=np.int64)
-    queue_g = np.empty((ring, capacity))
-    heads = np.zeros(ring, dtype=np.int64)
-    tails = np.zeros(ring, dtype=np.int64)
-    state = np.zeros(3, dtype=np.int64)
-    bucket_start(p.index(*start), queue_cell, queue_g, tails, state)
+    h, w = p.traversable.shape
+    queue_cell, heads, tails, state = bucket_buffers(ring, h, w, capacity)
+    bucket_start(p.index(*start), queue_cell, tails, state)
     while True:
         status = bucket_dijkstra_slice(
             work,
@@ -271,7 +275,6 @@ def bucket_sweep(p: Padded, start: tuple[int, int], capacity: int, budget: int =
             -1,
             g,
             queue_cell,
-            queue_g,
             heads,
             tails,
             state,

@@ -269,3 +269,21 @@ def test_one_by_one_and_single_row_maps(planner: str) -> None:
     assert solve(planner, Grid(open_cost(1, 1)), (0, 0), (0, 0)).cells.tolist() == [[0, 0]]
     out = solve(planner, Grid(open_cost(7, 1)), (6, 0), (0, 0))
     assert out.cells.tolist() == [[x, 0] for x in range(6, -1, -1)]
+
+
+def test_dijkstra_falls_back_to_the_heap_when_a_bucket_overflows(monkeypatch) -> None:
+    """Buckets of 4 slots cannot hold an open map's wavefront: the planner must restart
+    with the heap search, still return the optimum, and count both runs' expansions."""
+    from wayplan.kernels import buckets
+    from wayplan.planners import astar
+
+    def tiny(ring: int, height: int, width: int, capacity: int | None = None):
+        return buckets.bucket_buffers(ring, height, width, capacity=4)
+
+    grid = Grid(open_cost(20, 20))
+    normal = solve("dijkstra", grid, (0, 0), (19, 12))
+    monkeypatch.setattr(astar, "bucket_buffers", tiny)
+    fallback = solve("dijkstra", grid, (0, 0), (19, 12))
+    assert fallback.cost == pytest.approx(normal.cost, rel=1e-12)
+    assert fallback.cost == pytest.approx(12 * SQRT2 + 7, rel=1e-12)
+    assert fallback.expanded > normal.expanded

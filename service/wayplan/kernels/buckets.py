@@ -6,28 +6,57 @@ improved by another cell of that bucket: each bucket's cells are final and can b
 expanded in any order. First-in first-out within a bucket keeps the wavefront's
 memory access as local as a BFS; every queue operation is O(1).
 
-The buckets are a ring of ``ring`` fixed-size circular queues (ring > the largest
-step cost, so the ring never wraps onto the bucket being expanded). An improved
-cell is queued again and its older entry skipped (its stored g no longer matches).
-If a queue would overflow the kernel returns OVERFLOW and the caller falls back to
-the heap search, so a map with unusually wide g-bands is still solved exactly.
+The buckets are a ring of ``ring`` fixed-size circular queues (ring a power of two
+above the largest step cost, so the ring never wraps onto the bucket being expanded).
+An improved cell is queued again; its older entry sits in the same or a later bucket
+than the new one, so it is popped after the cell is closed and skipped: no g needs to
+be stored with an entry. If a queue would overflow the kernel returns OVERFLOW and
+the caller falls back to the heap search, so a map with unusually wide g-bands is
+still solved exactly.
 
 State slots: ``state[0]`` current bucket, ``state[1]`` entries queued, ``state[2]``
 expansions so far. ``g`` starts as zeros; 0 means "not reached" (see search.py).
 """
 
+import math
+
+import numpy as np
 from numba import njit
 
 from wayplan.kernels.config import CLOSED, EXHAUSTED, FOUND, JIT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 OVERFLOW = 3
+# Bucket queues above this many buckets (large cost_scale) would cost more memory than
+# they save time; the heap search handles those.
+MAX_BUCKETS = 64
+
+
+def bucket_ring(cost_scale: float) -> int | None:
+    """Buckets needed for steps of length <= sqrt 2 and cost factor <= 1 + cost_scale
+    (a power of two, for a cheap wrap-around), or None when that is above MAX_BUCKETS."""
+    needed = int(math.sqrt(2.0) * (1.0 + cost_scale)) + 2
+    ring = 1 << (needed - 1).bit_length()
+    return ring if ring <= MAX_BUCKETS else None
+
+
+def bucket_buffers(ring: int, height: int, width: int, capacity: int | None = None):
+    """``(queue_cell, heads, tails, state)`` for a ``height`` x ``width`` grid.
+
+    A bucket holds about one band of the wavefront; 8x the perimeter leaves room for
+    re-queued cells (a power of two for cheap wrap-around)."""
+    if capacity is None:
+        capacity = 1 << max(12, int(8 * (width + height)).bit_length())
+    queue_cell = np.empty((ring, capacity), dtype=np.int64)
+    heads = np.zeros(ring, dtype=np.int64)
+    tails = np.zeros(ring, dtype=np.int64)
+    state = np.zeros(3, dtype=np.int64)
+    return queue_cell, heads, tails, state
 
 
 @njit(**JIT)
-def bucket_start(start, queue_cell, queue_g, tails, state):
+def bucket_start(start, queue_cell, tails, state):
     queue_cell[0, 0] = start
-    queue_g[0, 0] = 0.0
     tails[0] = 1
     state[0] = 0
     state[1] = 1
@@ -46,7 +75,6 @@ def bucket_dijkstra_slice(
     goal,
     g,
     queue_cell,
-    queue_g,
     heads,
     tails,
     state,
@@ -54,7 +82,8 @@ def bucket_dijkstra_slice(
 ):
     """``goal < 0`` sweeps the whole component. ``cells`` is the search's own copy."""
     ring, capacity = queue_cell.shape
-    mask = capacity - 1  # capacity is a power of two
+    mask = capacity - 1
+    ring_mask = ring - 1
     current = state[0]
     queued = state[1]
     expanded = state[2]
@@ -67,17 +96,15 @@ def bucket_dijkstra_slice(
             break
         if steps >= budget:
             break
-        if heads[current] == tails[current]:
-            current += 1
-            if current == ring:
-                current = 0
+        head = heads[current]
+        if head == tails[current]:
+            current = (current + 1) & ring_mask
             continue
-        slot = heads[current] & mask
-        heads[current] += 1
+        heads[current] = head + 1
         queued -= 1
-        cell = queue_cell[current, slot]
-        if cells[cell] == CLOSED or queue_g[current, slot] != g[cell]:
-            continue  # expanded already, or superseded by a cheaper entry
+        cell = queue_cell[current, head & mask]
+        if cells[cell] == CLOSED:
+            continue  # an older entry of a cell expanded already
         cells[cell] = CLOSED
         expanded += 1
         steps += 1
@@ -95,16 +122,15 @@ def bucket_dijkstra_slice(
             g_new = g_cell + lengths[k] * (1.0 + c * cost_per_unit)
             g_old = g[nxt]
             if g_old == 0.0 or g_new < g_old:
-                bucket = int(g_new) % ring
-                if tails[bucket] - heads[bucket] == capacity:
+                bucket = int(g_new) & ring_mask
+                tail = tails[bucket]
+                if tail - heads[bucket] == capacity:
                     status = OVERFLOW
                     break
                 g[nxt] = g_new
-                slot = tails[bucket] & mask
-                tails[bucket] += 1
+                tails[bucket] = tail + 1
                 queued += 1
-                queue_cell[bucket, slot] = nxt
-                queue_g[bucket, slot] = g_new
+                queue_cell[bucket, tail & mask] = nxt
         if status == OVERFLOW:
             break
     state[0] = current

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from enum import StrEnum
 
@@ -11,7 +10,13 @@ from pydantic import Field, model_validator
 
 from wayplan.errors import PlanningFailure
 from wayplan.kernels import config as kc
-from wayplan.kernels.buckets import OVERFLOW, bucket_dijkstra_slice, bucket_start
+from wayplan.kernels.buckets import (
+    OVERFLOW,
+    bucket_buffers,
+    bucket_dijkstra_slice,
+    bucket_ring,
+    bucket_start,
+)
 from wayplan.kernels.search import (
     graph_search_slice,
     grid_heuristic,
@@ -134,33 +139,19 @@ def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutpu
     )
 
 
-# Bucket queues above this many buckets (large cost_scale) would cost more memory than
-# they save time; the heap search handles those.
-MAX_BUCKETS = 64
-
-
 def _bucket_dijkstra_grid(
     problem: GridProblem, options: GridMoveOptions, termination: Termination
 ) -> PlannerOutput:
     """Dijkstra with a bucket queue; falls back to the heap search when the cost scale
     needs too many buckets or a bucket overflows."""
-    # More buckets than the largest step cost, so the ring never wraps onto itself.
-    ring = int(math.sqrt(2.0) * (1.0 + problem.cost_scale)) + 2
-    if ring > MAX_BUCKETS:
+    ring = bucket_ring(problem.cost_scale)
+    if ring is None:
         return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
     grid = PaddedGrid.build(problem, options)
-    h, w = problem.traversable.shape
-    # A bucket holds about one band of the wavefront; 8x the perimeter leaves room for
-    # re-queued cells. Power of two for cheap wrap-around.
-    capacity = 1 << max(12, int(8 * (w + h)).bit_length())
     work = grid.cells.copy()
     g = np.zeros(grid.size)
-    queue_cell = np.empty((ring, capacity), dtype=np.int64)
-    queue_g = np.empty((ring, capacity), dtype=np.float64)
-    heads = np.zeros(ring, dtype=np.int64)
-    tails = np.zeros(ring, dtype=np.int64)
-    state = np.zeros(3, dtype=np.int64)
-    bucket_start(grid.start, queue_cell, queue_g, tails, state)
+    queue_cell, heads, tails, state = bucket_buffers(ring, *problem.traversable.shape)
+    bucket_start(grid.start, queue_cell, tails, state)
 
     def step(budget: int) -> int:
         status = bucket_dijkstra_slice(
@@ -174,7 +165,6 @@ def _bucket_dijkstra_grid(
             grid.goal,
             g,
             queue_cell,
-            queue_g,
             heads,
             tails,
             state,
