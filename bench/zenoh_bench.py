@@ -46,7 +46,7 @@ from bench.transport import (
     print_rows,
     run_cli,
 )
-from wayplan.transports.zenoh_protocol import Keys
+from wayplan.transports.zenoh.protocol import Keys
 from wayplan_client.zenoh import ZenohClient, client_config
 
 OVERHEAD_TARGET_MS = 1.0

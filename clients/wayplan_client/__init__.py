@@ -25,7 +25,7 @@ from wayplan.models import (
     ValidatePathRequest,
     ValidatePathResult,
 )
-from wayplan.transports.zenoh_protocol import Accepted, Progress, RobotStatus
+from wayplan.transports.zenoh.protocol import Accepted, Progress, RobotStatus
 from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
 
 if TYPE_CHECKING:

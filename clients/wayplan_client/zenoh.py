@@ -28,7 +28,7 @@ from wayplan.models import (
     ValidatePathRequest,
     ValidatePathResult,
 )
-from wayplan.transports.zenoh_protocol import (
+from wayplan.transports.zenoh.protocol import (
     KIND_ACCEPTED,
     KIND_PROGRESS,
     KIND_RESULT,

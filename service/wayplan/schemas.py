@@ -16,7 +16,7 @@ from typing import Literal
 from pydantic import BaseModel
 
 from wayplan import models
-from wayplan.transports import zenoh_protocol
+from wayplan.transports.zenoh import protocol as zenoh_protocol
 
 Mode = Literal["validation", "serialization"]
 

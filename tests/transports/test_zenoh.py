@@ -29,7 +29,7 @@ from wayplan.models import (
 )
 from wayplan.server import BackgroundServer
 from wayplan.settings import WayplanSettings
-from wayplan.transports.zenoh_protocol import Accepted, Progress
+from wayplan.transports.zenoh.protocol import Accepted, Progress
 
 from .zenoh_harness import (
     DEMO,

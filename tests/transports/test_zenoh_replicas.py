@@ -21,7 +21,7 @@ import pytest
 from wayplan.engine import Engine
 from wayplan.models import PlanRequest
 from wayplan.settings import WayplanSettings
-from wayplan.transports.zenoh_protocol import owner
+from wayplan.transports.zenoh.protocol import owner
 from wayplan_client import ZenohClient
 
 from .zenoh_harness import (

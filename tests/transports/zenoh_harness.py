@@ -29,8 +29,8 @@ from wayplan.engine import Engine
 from wayplan.models import PlanResult
 from wayplan.settings import WayplanSettings
 from wayplan.transports.zenoh import ZenohTransport
-from wayplan.transports.zenoh_config import config_from
-from wayplan.transports.zenoh_protocol import Keys, RobotStatus, parse_attachment
+from wayplan.transports.zenoh.config import config_from
+from wayplan.transports.zenoh.protocol import Keys, RobotStatus, parse_attachment
 from wayplan.workers import WorkerPool
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

@@ -1,24 +1,20 @@
-"""Zenoh transport: queryables, streamed plan replies, robot channels, a liveliness token.
+"""The Zenoh adapter: one session, its queryables and robot channels, and the handlers.
 
 Thin like the HTTP one: decode with :mod:`wayplan.transports.codec`, call the engine
 on the shared :class:`~wayplan.workers.WorkerPool`, encode. Zenoh callbacks only
 check the payload size and submit; decoding, planning and every reply happen on a
 worker thread, which keeps the :class:`zenoh.Query` alive until it has replied and
 then drops it (finalising the query for the client). ``docs/zenoh.md`` is the
-protocol; :mod:`wayplan.transports.zenoh_protocol` holds its keys and models.
+protocol; :mod:`wayplan.transports.zenoh.protocol` holds its keys and models.
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import signal
 import threading
 import time
 import uuid
 from collections.abc import Callable
-from concurrent.futures import Future
-from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
@@ -31,8 +27,11 @@ from wayplan.models import PlannerInfo, PlanRequest, ValidatePathRequest
 from wayplan.planners import registry
 from wayplan.settings import WayplanSettings
 from wayplan.transports import codec
-from wayplan.transports.zenoh_config import build_config
-from wayplan.transports.zenoh_protocol import (
+from wayplan.transports.zenoh.config import build_config
+from wayplan.transports.zenoh.jobs import Job, JobBook, ms
+from wayplan.transports.zenoh.logs import log_line, quietly
+from wayplan.transports.zenoh.payloads import JSON, check_encoding, peek_request_id
+from wayplan.transports.zenoh.protocol import (
     KIND_ACCEPTED,
     KIND_PROGRESS,
     KIND_RESULT,
@@ -50,36 +49,7 @@ from wayplan.workers import WorkerPool
 
 log = logging.getLogger("wayplan.zenoh")
 
-JSON = zenoh.Encoding.APPLICATION_JSON
-# Payload encodings taken as JSON text; anything else is INVALID_REQUEST. A plain
-# ``session.get(payload=...)`` without an encoding sends zenoh/bytes.
-JSON_LIKE = frozenset(
-    {"application/json", "text/json", "zenoh/bytes", "zenoh/string", "text/plain"}
-)
 _PLANNERS = TypeAdapter(list[PlannerInfo])
-# After the grace period, canceled searches stop within one kernel slice (~ms).
-_CANCEL_WAIT_S = 2.0
-
-
-def _ms(since: float) -> float:
-    return round((time.perf_counter() - since) * 1000.0, 3)
-
-
-@dataclass(eq=False)
-class _Job:
-    """One unit of work on the pool: a query to answer or a robot request to publish for."""
-
-    key: str
-    service: str
-    size: int
-    query: zenoh.Query | None = None
-    payload: zenoh.ZBytes | None = None
-    encoding: zenoh.Encoding | None = None
-    robot_id: str | None = None
-    received: float = field(default_factory=time.perf_counter)
-    cancel: threading.Event = field(default_factory=threading.Event)
-    future: Future | None = None
-    fields: dict[str, Any] = field(default_factory=dict)
 
 
 class ZenohTransport:
@@ -98,16 +68,14 @@ class ZenohTransport:
         self.pool = pool
         self.keys = Keys(settings.zenoh_namespace)
         self.replica_id = check_chunk(settings.replica_id, "replica id")
-        self._lock = threading.Lock()
-        self._idle = threading.Condition(self._lock)
-        self._jobs: set[_Job] = set()
-        self._accepting = False
+        self._lock = threading.Lock()  # guards the live replicas and the session's close
+        self._jobs = JobBook(pool, self._answer_dropped)
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
         self._liveliness: Any = None
         self._token: zenoh.LivelinessToken | None = None
         self._live: set[str] = {self.replica_id}
-        self._services: dict[str, Callable[[_Job, bytes], str]] = {
+        self._services: dict[str, Callable[[Job, bytes], str]] = {
             "plan": self._serve_plan,
             "validate-path": self._serve_validate_path,
             "planners": self._serve_planners,
@@ -118,7 +86,7 @@ class ZenohTransport:
     @property
     def is_up(self) -> bool:
         session = self._session
-        return self._accepting and session is not None and not session.is_closed()
+        return self._jobs.accepting and session is not None and not session.is_closed()
 
     def start(self) -> None:
         if self._session is not None:
@@ -130,7 +98,7 @@ class ZenohTransport:
             self._liveliness = session.liveliness().declare_subscriber(
                 self.keys.alive_any, self._on_liveliness, history=True
             )
-            self._accepting = True
+            self._jobs.open()
             for service in SERVICES:
                 for key in (
                     self.keys.service(service),
@@ -146,9 +114,9 @@ class ZenohTransport:
             )
             self._token = session.liveliness().declare_token(self.keys.alive(self.replica_id))
         except BaseException:
-            self._accepting = False
+            self._jobs.stop()
             self._session, self._declared, self._liveliness = None, [], None
-            _quietly(session.close)
+            quietly(session.close)
             raise
         settings = self.settings
         where = (
@@ -164,34 +132,24 @@ class ZenohTransport:
             session = self._session
             if session is None:
                 return
-            self._accepting = False
+            self._jobs.stop()
             declared, self._declared = self._declared, []
         for entity in declared:  # stop taking new work
-            _quietly(entity.undeclare)
-        self.wait_idle(max(0.0, grace_s))
-        with self._lock:
-            leftover = list(self._jobs)
-        if leftover:
-            log.warning("zenoh shutdown: canceling %d job(s) after %.1f s", len(leftover), grace_s)
-            for job in leftover:
-                job.cancel.set()  # a running search stops at its next slice
-                if job.future is not None:
-                    job.future.cancel()  # a queued one never starts; _done answers BUSY
-            self.wait_idle(_CANCEL_WAIT_S)
+            quietly(entity.undeclare)
+        self._jobs.drain(grace_s)
         if self._token is not None:
-            _quietly(self._token.undeclare)
+            quietly(self._token.undeclare)
             self._token = None
         if self._liveliness is not None:
-            _quietly(self._liveliness.undeclare)
+            quietly(self._liveliness.undeclare)
             self._liveliness = None
-        _quietly(session.close)
+        quietly(session.close)
         self._session = None
         log.info("zenoh replica %s closed", self.replica_id)
 
     def wait_idle(self, timeout_s: float) -> bool:
         """Wait until no job of this transport is queued or running; False on timeout."""
-        with self._idle:
-            return self._idle.wait_for(lambda: not self._jobs, timeout=timeout_s)
+        return self._jobs.wait_idle(timeout_s)
 
     # ------------------------------------------------------------- replicas
 
@@ -216,26 +174,13 @@ class ZenohTransport:
 
     # ------------------------------------------------------------ admission
 
-    def _admit(self, job: _Job, run: Callable[[_Job], None]) -> None:
-        """Queue ``job`` on the pool or raise Busy at once (full pool, or shutting down)."""
-        with self._lock:
-            if not self._accepting:
-                raise Busy("this replica is shutting down", {"retry_after_s": 1})
-            job.future = self.pool.submit(run, job)
-            self._jobs.add(job)
-        job.future.add_done_callback(partial(self._done, job))
-
-    def _done(self, job: _Job, future: Future) -> None:
-        if future.cancelled():  # never ran: the pool or close() dropped it
-            busy = Busy("this replica is shutting down", {"retry_after_s": 1})
-            if job.query is not None:
-                self._reply_error(job.query, busy)
-                _quietly(job.query.drop)
-            elif job.robot_id is not None:
-                self._publish_status(job.robot_id, None, busy.code.value, busy.message)
-        with self._idle:
-            self._jobs.discard(job)
-            self._idle.notify_all()
+    def _answer_dropped(self, job: Job, busy: Busy) -> None:
+        """A job that never ran (the pool or close() dropped it) gets BUSY."""
+        if job.query is not None:
+            self._reply_error(job.query, busy)
+            quietly(job.query.drop)
+        elif job.robot_id is not None:
+            self._publish_status(job.robot_id, None, busy.code.value, busy.message)
 
     def _check_size(self, size: int) -> None:
         limit = self.settings.max_body_bytes
@@ -253,21 +198,21 @@ class ZenohTransport:
         size = len(payload) if payload is not None else 0
         try:
             self._check_size(size)
-            self._admit(_Job(key, service, size, query=query), self._run_query)
+            self._jobs.admit(Job(key, service, size, query=query), self._run_query)
         except RequestError as exc:
             self._log(
                 logging.WARNING, key=key, bytes=size, status=exc.code.value, error=exc.message[:200]
             )
             self._reply_error(query, exc)
-            _quietly(query.drop)
+            quietly(query.drop)
 
-    def _run_query(self, job: _Job) -> None:
+    def _run_query(self, job: Job) -> None:
         query = job.query
         assert query is not None
-        job.fields.update(key=job.key, bytes=job.size, queue_ms=_ms(job.received))
+        job.fields.update(key=job.key, bytes=job.size, queue_ms=ms(job.received))
         level = logging.INFO
         try:
-            _check_encoding(query.encoding)
+            check_encoding(query.encoding)
             payload = query.payload
             body = payload.to_bytes() if payload is not None else b""
             job.fields["status"] = self._services[job.service](job, body)
@@ -280,13 +225,13 @@ class ZenohTransport:
             job.fields["status"] = ErrorCode.INTERNAL.value
             self._reply_error(query, exc)
         finally:
-            _quietly(query.drop)  # finalise: the client's get ends here
-            job.fields["total_ms"] = _ms(job.received)
+            quietly(query.drop)  # finalise: the client's get ends here
+            job.fields["total_ms"] = ms(job.received)
             self._log(level, **job.fields)
 
-    def _reply(self, job: _Job, kind: str, body: bytes) -> None:
+    def _reply(self, job: Job, kind: str, body: bytes) -> None:
         assert job.query is not None
-        ok = _quietly(
+        ok = quietly(
             job.query.reply,
             job.key,
             body,
@@ -297,9 +242,9 @@ class ZenohTransport:
             job.cancel.set()  # nobody to send the rest to
 
     def _reply_error(self, query: zenoh.Query, exc: Exception) -> None:
-        _quietly(query.reply_err, codec.encode_json(codec.error_body(exc)), encoding=JSON)
+        quietly(query.reply_err, codec.encode_json(codec.error_body(exc)), encoding=JSON)
 
-    def _serve_plan(self, job: _Job, body: bytes) -> str:
+    def _serve_plan(self, job: Job, body: bytes) -> str:
         request = codec.decode(PlanRequest, body)
         if request.request_id is None:
             request = request.model_copy(update={"request_id": uuid.uuid4().hex})
@@ -317,7 +262,7 @@ class ZenohTransport:
         self._reply(job, KIND_RESULT, codec.encode(result))
         return result.status.value
 
-    def _progress_reporter(self, job: _Job, request_id: str) -> Callable[[int], None]:
+    def _progress_reporter(self, job: Job, request_id: str) -> Callable[[int], None]:
         last = time.monotonic()
 
         def report(expanded: int) -> None:
@@ -330,20 +275,20 @@ class ZenohTransport:
                 request_id=request_id,
                 replica=self.replica_id,
                 expanded=expanded,
-                elapsed_ms=_ms(job.received),
+                elapsed_ms=ms(job.received),
             )
             self._reply(job, KIND_PROGRESS, codec.encode(progress))
 
         return report
 
-    def _serve_validate_path(self, job: _Job, body: bytes) -> str:
+    def _serve_validate_path(self, job: Job, body: bytes) -> str:
         request = codec.decode(ValidatePathRequest, body)
         job.fields["map_kind"] = request.map.kind
         result = self.engine.validate_path(request)
         self._reply(job, KIND_RESULT, codec.encode(result))
         return "VALID" if result.valid else "INVALID"
 
-    def _serve_planners(self, job: _Job, body: bytes) -> str:
+    def _serve_planners(self, job: Job, body: bytes) -> str:
         del body  # like GET /v1/planners, the query takes no payload
         self._reply(job, KIND_RESULT, _PLANNERS.dump_json(self.engine.planners()))
         return "OK"
@@ -363,10 +308,8 @@ class ZenohTransport:
         size = len(payload)
         try:
             self._check_size(size)
-            job = _Job(
-                key, "robot", size, payload=payload, encoding=sample.encoding, robot_id=robot
-            )
-            self._admit(job, self._run_robot)
+            job = Job(key, "robot", size, payload=payload, encoding=sample.encoding, robot_id=robot)
+            self._jobs.admit(job, self._run_robot)
         except RequestError as exc:
             self._log(
                 logging.WARNING,
@@ -378,19 +321,19 @@ class ZenohTransport:
             )
             self._publish_status(robot, None, exc.code.value, exc.message, exc.details)
 
-    def _run_robot(self, job: _Job) -> None:
+    def _run_robot(self, job: Job) -> None:
         robot = job.robot_id
         assert robot is not None and job.payload is not None
-        job.fields.update(key=job.key, robot_id=robot, bytes=job.size, queue_ms=_ms(job.received))
+        job.fields.update(key=job.key, robot_id=robot, bytes=job.size, queue_ms=ms(job.received))
         rid: str | None = None
         level = logging.INFO
         try:
-            _check_encoding(job.encoding)
+            check_encoding(job.encoding)
             body = job.payload.to_bytes()
             try:
                 request = codec.decode(PlanRequest, body)
             except InvalidRequest:
-                rid = _peek_request_id(body)
+                rid = peek_request_id(body)
                 raise
             rid = request.request_id or uuid.uuid4().hex
             request = request.model_copy(update={"request_id": rid})
@@ -412,13 +355,13 @@ class ZenohTransport:
             job.fields["status"] = ErrorCode.INTERNAL.value
             self._publish_status(robot, rid, ErrorCode.INTERNAL.value, "internal error")
         finally:
-            job.fields["total_ms"] = _ms(job.received)
+            job.fields["total_ms"] = ms(job.received)
             self._log(level, **job.fields)
 
     def _publish(self, key: str, kind: str, body: bytes) -> None:
         session = self._session
         if session is not None:
-            _quietly(
+            quietly(
                 session.put, key, body, encoding=JSON, attachment=attachment(kind, self.replica_id)
             )
 
@@ -435,82 +378,5 @@ class ZenohTransport:
         )
         self._publish(self.keys.robot_status(robot), "status", codec.encode(report))
 
-    # -------------------------------------------------------------- logging
-
     def _log(self, level: int, **fields: Any) -> None:
-        """One structured line per query or robot request, like the HTTP transport's."""
-        if log.isEnabledFor(level):
-            line = {"transport": "zenoh", "replica": self.replica_id, **fields}
-            # The JSON formatter reads ``wayplan_fields``; other formatters get the text.
-            log.log(level, "%s", _JsonText(line), extra={"wayplan_fields": line})
-
-
-class _JsonText:
-    """A log message rendered as JSON only if a formatter asks for the text."""
-
-    __slots__ = ("fields",)
-
-    def __init__(self, fields: dict[str, Any]) -> None:
-        self.fields = fields
-
-    def __str__(self) -> str:
-        return json.dumps(self.fields, default=str)
-
-
-def _check_encoding(encoding: zenoh.Encoding | None) -> None:
-    if encoding is None:
-        return
-    name = str(encoding).split(";", 1)[0]
-    if name not in JSON_LIKE:
-        raise InvalidRequest(
-            f"unsupported payload encoding {name!r}; send application/json",
-            {"loc": ["encoding"], "encoding": str(encoding)},
-        )
-
-
-def _peek_request_id(body: bytes) -> str | None:
-    """A malformed request's own id, if it has a readable one, for the status reply."""
-    try:
-        value = json.loads(body)
-    except ValueError:  # also UnicodeDecodeError
-        return None
-    rid = value.get("request_id") if isinstance(value, dict) else None
-    return rid if isinstance(rid, str) and len(rid) <= 128 else None
-
-
-def _quietly(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> bool:
-    """Call a Zenoh operation that may fail because the peer or session is gone."""
-    try:
-        fn(*args, **kwargs)
-    except zenoh.ZError as exc:
-        log.debug("zenoh: %s failed: %s", getattr(fn, "__name__", fn), exc)
-        return False
-    return True
-
-
-# -------------------------------------------------------------- zenoh only
-
-
-def run_zenoh_service(settings: WayplanSettings) -> None:
-    """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
-    from wayplan.server import configure_logging
-
-    configure_logging(settings)
-    zenoh.try_init_log_from_env()
-    stop = threading.Event()
-    previous = {
-        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)
-    }
-    try:
-        engine = Engine(settings)
-        engine.warmup()  # compile or load every kernel before the token says "alive"
-        with WorkerPool(settings.workers, settings.queue_length) as pool:
-            transport = ZenohTransport(settings, engine, pool)
-            transport.start()
-            try:
-                stop.wait()
-            finally:
-                transport.close(grace_s=settings.shutdown_grace_s)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        log_line(level, self.replica_id, **fields)

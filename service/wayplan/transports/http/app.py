@@ -1,0 +1,81 @@
+"""The HTTP app: ``create_app(settings)`` builds everything at start-up (no import-time
+app) and its lifespan owns the worker pool, the kernel warm-up and, when enabled, the
+Zenoh transport."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from wayplan.engine import Engine
+from wayplan.settings import WayplanSettings
+from wayplan.transports.http.middleware import (
+    ERROR_HANDLERS,
+    BodyLimitMiddleware,
+    RequestContextMiddleware,
+)
+from wayplan.transports.http.openapi import custom_openapi
+from wayplan.transports.http.routes import ROUTERS
+from wayplan.workers import WorkerPool
+
+log = logging.getLogger("wayplan.http")
+
+
+def create_app(settings: WayplanSettings, *, engine: Engine | None = None) -> FastAPI:
+    """The HTTP app. Its lifespan owns the worker pool, the kernel warm-up and, when
+    ``settings.zenoh_enabled``, the Zenoh transport sharing the same engine and pool."""
+    engine = engine if engine is not None else Engine(settings)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        state = app.state
+        state.pool = WorkerPool(settings.workers, settings.queue_length)
+        warmup = asyncio.create_task(_warm_up(engine, state.warm))
+        try:
+            if settings.zenoh_enabled:
+                from wayplan.transports.zenoh import ZenohTransport
+
+                state.zenoh = ZenohTransport(settings, engine, state.pool)
+                await asyncio.to_thread(state.zenoh.start)
+            yield
+        finally:
+            if state.zenoh is not None:
+                await asyncio.to_thread(state.zenoh.close, grace_s=settings.shutdown_grace_s)
+            warmup.cancel()
+            state.pool.shutdown(wait=False)
+
+    app = FastAPI(
+        title="Wayplan",
+        version="0.1.0",
+        summary="Stateless path planning for mobile robots",
+        lifespan=lifespan,
+        generate_unique_id_function=lambda route: route.name,
+        separate_input_output_schemas=False,
+    )
+    app.state.settings, app.state.engine = settings, engine
+    app.state.pool, app.state.zenoh, app.state.warm = None, None, threading.Event()
+    for router in ROUTERS:
+        app.include_router(router)
+    for exc_class, handler in ERROR_HANDLERS.items():
+        app.add_exception_handler(exc_class, handler)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestContextMiddleware)  # added last = outermost
+    app.openapi = custom_openapi(app)  # type: ignore[method-assign]
+    return app
+
+
+async def _warm_up(engine: Engine, done: threading.Event) -> None:
+    started = time.perf_counter()
+    try:
+        await asyncio.to_thread(engine.warmup)
+    except Exception:
+        log.exception("kernel warm-up failed; /readyz stays false")
+        return
+    done.set()
+    log.info("kernels ready in %.0f ms", (time.perf_counter() - started) * 1000.0)

@@ -1,0 +1,232 @@
+"""What wraps the HTTP routes: two pure ASGI middlewares and the error handlers.
+
+The outer middleware gives every request an id, logs one JSON line for it and turns
+any unexpected exception into a 500 INTERNAL reply; the inner one reads the body
+under ``max_body_bytes``, before and after gzip decompression, so nothing
+downstream ever holds more than the limit. The error handlers give every error,
+ours or Starlette's, the same ``{"error": {...}}`` body.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import time
+import uuid
+import zlib
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+import anyio
+from fastapi import Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import Response
+from starlette.datastructures import Headers, MutableHeaders
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from wayplan.errors import Busy, ErrorCode, InvalidRequest, PayloadTooLarge, RequestError
+from wayplan.transports import codec
+
+log = logging.getLogger("wayplan.http")
+
+REQUEST_ID = "X-Request-ID"
+_CLIENT_ID = re.compile(r"[\x21-\x7e]{1,128}")  # printable ASCII, no spaces
+# Bodies below this are gunzipped inline; larger ones in a thread, off the event loop.
+_INLINE_GUNZIP_BYTES = 64 * 1024
+
+
+class UnsupportedEncoding(InvalidRequest):
+    http_status = 415
+
+
+def _error_message(exc: Exception) -> tuple[int, list[tuple[bytes, bytes]], bytes]:
+    status = exc.http_status if isinstance(exc, RequestError) else 500
+    headers = [(b"content-type", b"application/json")]
+    if isinstance(exc, Busy):
+        headers.append((b"retry-after", str(_retry_after(exc)).encode()))
+    return status, headers, codec.encode_json(codec.error_body(exc))
+
+
+def _retry_after(exc: Busy) -> int:
+    details = exc.details if isinstance(exc.details, dict) else {}
+    return max(1, int(details.get("retry_after_s", 1)))
+
+
+async def _send_error(send: Send, exc: Exception) -> None:
+    status, headers, body = _error_message(exc)
+    headers.append((b"content-length", str(len(body)).encode()))
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
+
+
+# ------------------------------------------------------------- middlewares
+
+
+class RequestContextMiddleware:
+    """Request id in and out, one structured log line per request, last-resort 500."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = time.perf_counter()
+        given = Headers(scope=scope).get(REQUEST_ID)
+        rid = given if given and _CLIENT_ID.fullmatch(given) else uuid.uuid4().hex
+        fields: dict[str, Any] = {
+            "request_id": rid,
+            "method": scope["method"],
+            "path": scope["path"],
+        }
+        state = scope.setdefault("state", {})
+        state["request_id"], state["log_fields"] = rid, fields
+        http_status: list[int] = []
+
+        async def send_with_id(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                http_status.append(message["status"])
+                MutableHeaders(scope=message)[REQUEST_ID] = rid
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_with_id)
+        except Exception:  # a bug, never client input: log it with its traceback
+            log.exception("unhandled error in request %s", rid)
+            fields["status"] = ErrorCode.INTERNAL.value
+            if not http_status:
+                await _send_error(send_with_id, RuntimeError())
+        finally:
+            fields["http_status"] = http_status[0] if http_status else None
+            fields["total_ms"] = round((time.perf_counter() - started) * 1000.0, 3)
+            line = dict(fields)  # a copy: a canceled job's worker may still be writing
+            log.info(json.dumps(line), extra={"wayplan_fields": line})
+
+
+class BodyLimitMiddleware:
+    """Read the whole body under ``max_bytes``, raw and after gzip, then replay it."""
+
+    def __init__(self, app: ASGIApp, *, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        try:
+            body = await self._read(Headers(scope=scope), receive)
+        except RequestError as exc:
+            scope.get("state", {}).get("log_fields", {}).update(status=exc.code.value)
+            await _send_error(send, exc)
+            return
+        if body is None:  # the client went away before sending its body
+            return
+        pending = [{"type": "http.request", "body": body, "more_body": False}]
+
+        async def replay() -> Message:
+            # The body once, then the real channel, which reports a disconnect.
+            return pending.pop() if pending else await receive()
+
+        headers = [
+            (k, v) for k, v in scope["headers"] if k not in (b"content-encoding", b"content-length")
+        ]
+        headers.append((b"content-length", str(len(body)).encode()))
+        await self.app({**scope, "headers": headers}, replay, send)
+
+    async def _read(self, headers: Headers, receive: Receive) -> bytes | None:
+        limit = self.max_bytes
+        declared = headers.get("content-length", "")
+        if declared.isdigit() and int(declared) > limit:
+            raise _too_large(int(declared), limit)
+        chunks, size = [], 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return None
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > limit:
+                raise _too_large(size, limit)
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        raw = b"".join(chunks)
+        encoding = headers.get("content-encoding", "identity").strip().lower()
+        if encoding in ("", "identity"):
+            return raw
+        if encoding != "gzip":
+            raise UnsupportedEncoding(
+                f"unsupported Content-Encoding {encoding!r}; send gzip or an uncompressed body",
+                {"loc": ["header", "Content-Encoding"]},
+            )
+        if len(raw) <= _INLINE_GUNZIP_BYTES:
+            return gunzip(raw, limit)
+        return await anyio.to_thread.run_sync(gunzip, raw, limit)
+
+
+def _too_large(size: int, limit: int, what: str = "request body") -> PayloadTooLarge:
+    return PayloadTooLarge(
+        f"the {what} exceeds the limit of {limit} bytes",
+        {"max_body_bytes": limit, "received_at_least": size},
+    )
+
+
+def gunzip(raw: bytes, limit: int) -> bytes:
+    """Decompress a gzip body (one or more members), stopping as soon as the output
+    would pass ``limit`` bytes, so a zip bomb costs at most ``limit`` bytes of memory."""
+    out = bytearray()
+    data = raw
+    while data:
+        inflater = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
+        try:
+            out += inflater.decompress(data, limit - len(out) + 1)
+        except zlib.error as exc:
+            raise InvalidRequest(f"the body is not valid gzip ({exc})") from None
+        if len(out) > limit:
+            raise _too_large(len(out), limit, "decompressed request body")
+        if not inflater.eof:
+            raise InvalidRequest("the gzip body is truncated")
+        data = inflater.unused_data
+    return bytes(out)
+
+
+# --------------------------------------------------------- error handlers
+
+
+async def _request_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, RequestError)
+    if isinstance(getattr(request.state, "log_fields", None), dict):
+        request.state.log_fields.update(status=exc.code.value, error=exc.message[:200])
+    status, headers, body = _error_message(exc)
+    extra = {k.decode(): v.decode() for k, v in headers if k != b"content-type"}
+    return Response(body, status_code=status, media_type="application/json", headers=extra)
+
+
+async def _validation_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, RequestValidationError)
+    details = [
+        {"loc": list(err.get("loc", ())), "msg": err.get("msg", ""), "type": err.get("type", "")}
+        for err in exc.errors()
+    ]
+    return await _request_error(request, InvalidRequest("invalid request", details))
+
+
+async def _http_error(request: Request, exc: Exception) -> Response:
+    """Starlette's own errors (no such route, wrong method) in the same error shape."""
+    assert isinstance(exc, StarletteHTTPException)
+    error = InvalidRequest(exc.detail if isinstance(exc.detail, str) else "invalid request")
+    response = await _request_error(request, error)
+    response.status_code = exc.status_code
+    response.headers.update(exc.headers or {})
+    return response
+
+
+ERROR_HANDLERS: dict[type[Exception], Callable[[Request, Exception], Awaitable[Response]]] = {
+    RequestError: _request_error,
+    RequestValidationError: _validation_error,
+    StarletteHTTPException: _http_error,
+}

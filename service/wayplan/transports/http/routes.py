@@ -1,0 +1,190 @@
+"""The HTTP routes: decode the body, run the engine on the worker pool, encode the reply.
+
+Nothing about planning lives here, and nothing about HTTP plumbing either: the
+middlewares and error handlers are in :mod:`.middleware`, the OpenAPI extras in
+:mod:`.openapi`, the app and its lifespan in :mod:`.app`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Callable
+from typing import Annotated, Any, TypeVar
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import Response
+
+from wayplan.engine import Engine
+from wayplan.models import (
+    BuiltinMapInfo,
+    HealthReply,
+    PlannerInfo,
+    PlanRequest,
+    PlanResult,
+    ReadinessReply,
+    ValidatePathRequest,
+    ValidatePathResult,
+)
+from wayplan.transports import codec
+from wayplan.transports.http.openapi import error_responses, json_body
+from wayplan.workers import WorkerPool
+
+T = TypeVar("T")
+
+# ------------------------------------------------------------ dependencies
+
+
+# async: FastAPI runs plain ``def`` dependencies in a thread, a needless hop per request.
+async def _engine(request: Request) -> Engine:
+    return request.app.state.engine
+
+
+async def _pool(request: Request) -> WorkerPool:
+    return request.app.state.pool
+
+
+async def _body(request: Request) -> bytes:
+    return await request.body()
+
+
+EngineDep = Annotated[Engine, Depends(_engine)]
+PoolDep = Annotated[WorkerPool, Depends(_pool)]
+RawBody = Annotated[bytes, Depends(_body)]
+
+
+async def run_job(request: Request, pool: WorkerPool, job: Callable[[threading.Event], T]) -> T:
+    """Run ``job(cancel)`` on the pool (Busy at once when full); set ``cancel`` if the
+    client disconnects or the request is cancelled, so the search stops at its next slice."""
+    cancel = threading.Event()
+    future = asyncio.wrap_future(pool.submit(job, cancel))
+
+    async def watch_disconnect() -> None:
+        while (await request.receive())["type"] != "http.disconnect":
+            pass
+        cancel.set()
+
+    watcher = asyncio.create_task(watch_disconnect())
+    try:
+        return await future
+    finally:
+        if not future.done():  # this task was cancelled (shutdown)
+            cancel.set()
+        watcher.cancel()
+
+
+def _json(body: bytes, status_code: int = 200) -> Response:
+    return Response(body, status_code=status_code, media_type="application/json")
+
+
+# ------------------------------------------------------------------ routes
+
+plan_router = APIRouter(prefix="/v1", tags=["plan"])
+
+
+@plan_router.post(
+    "/plan",
+    response_model=PlanResult,
+    openapi_extra=json_body(PlanRequest),
+    responses=error_responses(404, 413, 415, 422, 503),
+)
+async def plan(request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep) -> Response:
+    """Plan a path. Every planning outcome (SUCCEEDED, NO_VALID_PATH, TIMEOUT, ...) is a 200
+    whose ``status`` says which; a request that cannot be run is a 4xx/503 error reply.
+    The body may be sent with ``Content-Encoding: gzip``; its decompressed size counts
+    against the body limit."""
+    rid, noted = request.state.request_id, request.state.log_fields
+
+    def job(cancel: threading.Event) -> bytes:
+        # Decoding and encoding run here too: a large map or result never stalls the loop.
+        req = codec.decode(PlanRequest, raw)
+        if req.request_id is None:
+            req = req.model_copy(update={"request_id": rid})
+        noted.update(planner=req.planner, map_kind=req.map.kind, map_cells=_cells(req.map))
+        result = engine.plan(req, cancel=cancel)
+        noted.update(status=result.status.value, planning_time_ms=round(result.planning_time_ms, 3))
+        return codec.encode(result)
+
+    return _json(await run_job(request, pool, job))
+
+
+planners_router = APIRouter(prefix="/v1", tags=["planners"])
+
+
+@planners_router.get("/planners", response_model=list[PlannerInfo], responses=error_responses())
+async def list_planners(engine: EngineDep) -> list[PlannerInfo]:
+    """Every registered planner: name, description, map kinds and its options' JSON Schema."""
+    return engine.planners()
+
+
+paths_router = APIRouter(prefix="/v1", tags=["paths"])
+
+
+@paths_router.post(
+    "/validate-path",
+    response_model=ValidatePathResult,
+    openapi_extra=json_body(ValidatePathRequest),
+    responses=error_responses(404, 413, 415, 422, 503),
+)
+async def validate_path(
+    request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep
+) -> Response:
+    """Check a path (poses or cells) against a map, like Nav2's IsPathValid. The body may
+    be sent with ``Content-Encoding: gzip``, as for ``/v1/plan``."""
+    noted = request.state.log_fields
+
+    def job(_: threading.Event) -> bytes:
+        req = codec.decode(ValidatePathRequest, raw)
+        noted.update(map_kind=req.map.kind, map_cells=_cells(req.map))
+        result = engine.validate_path(req)
+        noted.update(status="VALID" if result.valid else "INVALID")
+        return codec.encode(result)
+
+    return _json(await run_job(request, pool, job))
+
+
+maps_router = APIRouter(prefix="/v1", tags=["maps"])
+
+
+@maps_router.get("/maps", response_model=list[BuiltinMapInfo], responses=error_responses())
+async def list_maps(engine: EngineDep) -> list[BuiltinMapInfo]:
+    """The builtin maps, usable as ``{"kind": "builtin", "name": ...}``."""
+    return await asyncio.to_thread(engine.builtin_maps)  # generates each map once
+
+
+health_router = APIRouter(tags=["health"])
+
+
+@health_router.get("/healthz", response_model=HealthReply, responses=error_responses())
+async def healthz() -> HealthReply:
+    """The process is alive."""
+    return HealthReply()
+
+
+@health_router.get(
+    "/readyz",
+    response_model=ReadinessReply,
+    responses={503: {"model": ReadinessReply, "description": "not ready yet"}, **error_responses()},
+)
+async def readyz(request: Request) -> Response:
+    """Ready once the kernels are compiled and, when enabled, Zenoh is up."""
+    state = request.app.state
+    if not state.settings.zenoh_enabled:
+        zenoh = "disabled"
+    else:
+        zenoh = "up" if state.zenoh is not None and state.zenoh.is_up else "down"
+    kernels = state.warm.is_set()
+    reply = ReadinessReply(ready=kernels and zenoh != "down", kernels=kernels, zenoh=zenoh)
+    return _json(codec.encode(reply), 200 if reply.ready else 503)
+
+
+ROUTERS = (plan_router, planners_router, paths_router, maps_router, health_router)
+
+
+def _cells(spec: Any) -> int | None:
+    """The map size the request declares, for the log line (None when only decoding tells)."""
+    if hasattr(spec, "width") and hasattr(spec, "height"):
+        return spec.width * spec.height
+    if spec.kind == "graph":
+        return len(spec.nodes)
+    return None

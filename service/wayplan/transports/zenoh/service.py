@@ -1,0 +1,38 @@
+"""Zenoh only, without HTTP: ``wayplan serve --no-http``."""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+import zenoh
+
+from wayplan.engine import Engine
+from wayplan.settings import WayplanSettings
+from wayplan.transports.zenoh.transport import ZenohTransport
+from wayplan.workers import WorkerPool
+
+
+def run_zenoh_service(settings: WayplanSettings) -> None:
+    """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
+    from wayplan.server import configure_logging
+
+    configure_logging(settings)
+    zenoh.try_init_log_from_env()
+    stop = threading.Event()
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)
+    }
+    try:
+        engine = Engine(settings)
+        engine.warmup()  # compile or load every kernel before the token says "alive"
+        with WorkerPool(settings.workers, settings.queue_length) as pool:
+            transport = ZenohTransport(settings, engine, pool)
+            transport.start()
+            try:
+                stop.wait()
+            finally:
+                transport.close(grace_s=settings.shutdown_grace_s)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
