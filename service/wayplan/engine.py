@@ -12,6 +12,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from pydantic import TypeAdapter
@@ -32,6 +33,7 @@ from wayplan.models import (
     BuiltinMapInfo,
     CellPoint,
     DistanceField,
+    MapSpec,
     NodePoint,
     PathModel,
     PlannerInfo,
@@ -80,7 +82,10 @@ class Engine:
         *,
         cancel: threading.Event | None = None,
         on_progress: ProgressFn | None = None,
+        notes: dict[str, Any] | None = None,
     ) -> PlanResult:
+        """``notes``, if given, receives facts for the caller's log line (map size, map
+        decode time) as soon as they are known, so they are logged even on an error."""
         started = time.perf_counter()
         spec = registry.get(request.planner)
         options = spec.parse_options(request.options)
@@ -92,7 +97,7 @@ class Engine:
             cancel=cancel,
             on_progress=on_progress,
         )
-        world = maps.decode_map(request.map, max_cells=self.settings.max_cells)
+        world = self._decode(request.map, notes)
         kind = "graph" if isinstance(world, Graph) else "grid"
         if kind not in spec.map_kinds:
             raise InvalidRequest(
@@ -119,6 +124,15 @@ class Engine:
             result.expanded = failure.expanded
         result.planning_time_ms = (time.perf_counter() - started) * 1000.0
         return result
+
+    def _decode(self, spec: MapSpec, notes: dict[str, Any] | None) -> Grid | Graph:
+        started = time.perf_counter()
+        world = maps.decode_map(spec, max_cells=self.settings.max_cells)
+        if notes is not None:
+            notes["map_kind"] = spec.kind
+            notes["map_cells"] = world.nodes if isinstance(world, Graph) else world.cost.size
+            notes["decode_ms"] = round((time.perf_counter() - started) * 1000.0, 3)
+        return world
 
     def _deadline_ms(self, request: PlanRequest) -> float:
         deadline = request.deadline_ms or self.settings.default_deadline_ms
@@ -208,8 +222,10 @@ class Engine:
 
     # --------------------------------------------------------- validate path
 
-    def validate_path(self, request: ValidatePathRequest) -> ValidatePathResult:
-        world = maps.decode_map(request.map, max_cells=self.settings.max_cells)
+    def validate_path(
+        self, request: ValidatePathRequest, *, notes: dict[str, Any] | None = None
+    ) -> ValidatePathResult:
+        world = self._decode(request.map, notes)
         if isinstance(world, Graph):
             raise InvalidRequest(
                 "validate-path needs a grid map, not a graph", {"loc": ["map", "kind"]}

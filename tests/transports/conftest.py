@@ -225,7 +225,7 @@ class GatedEngine(Engine):
         request: PlanRequest,
         *,
         cancel: threading.Event | None = None,
-        on_progress: Any = None,
+        **kwargs: Any,
     ) -> PlanResult:
         self.started.release()
         give_up = time.monotonic() + 20.0  # never outlive a broken test
@@ -233,4 +233,4 @@ class GatedEngine(Engine):
             if cancel is not None and cancel.is_set():
                 self.canceled.set()
                 return PlanResult(status=PlanStatus.CANCELED, planner=request.planner)
-        return super().plan(request, cancel=cancel, on_progress=on_progress)
+        return super().plan(request, cancel=cancel, **kwargs)

@@ -447,6 +447,27 @@ def test_request_id_round_trip(client: httpx.Client) -> None:
     assert too_big.status_code == 413 and too_big.headers["x-request-id"] == "big-1"
 
 
+def _logged_fields(client: httpx.Client, caplog: pytest.LogCaptureFixture, body: dict, rid: str):
+    """The one JSON log line of one plan request (waits for it: it is written after the
+    reply is sent)."""
+    with caplog.at_level(logging.INFO, logger="wayplan.http"):
+        client.post("/v1/plan", json=body, headers={"X-Request-ID": rid})
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            lines = [
+                r
+                for r in caplog.records
+                if getattr(r, "wayplan_fields", {}).get("request_id") == rid
+            ]
+            if lines:
+                break
+            time.sleep(0.01)
+    assert len(lines) == 1
+    fields = json.loads(lines[0].getMessage())
+    assert fields == lines[0].wayplan_fields
+    return fields
+
+
 def test_one_structured_log_line_per_request(
     client: httpx.Client, caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -456,22 +477,18 @@ def test_one_structured_log_line_per_request(
         {"cell": [39, 29]},
         planner="dijkstra",
     )
-    with caplog.at_level(logging.INFO, logger="wayplan.http"):
-        client.post("/v1/plan", json=body, headers={"X-Request-ID": "log-me"})
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            lines = [
-                r
-                for r in caplog.records
-                if getattr(r, "wayplan_fields", {}).get("request_id") == "log-me"
-            ]
-            if lines:
-                break
-            time.sleep(0.01)
-    assert len(lines) == 1
-    fields = json.loads(lines[0].getMessage())
-    assert fields == lines[0].wayplan_fields
+    fields = _logged_fields(client, caplog, body, "log-me")
     assert fields["method"] == "POST" and fields["path"] == "/v1/plan"
     assert fields["planner"] == "dijkstra" and fields["map_cells"] == 1200
     assert fields["status"] == "SUCCEEDED" and fields["http_status"] == 200
     assert fields["planning_time_ms"] >= 0 and fields["total_ms"] >= fields["planning_time_ms"]
+
+
+def test_the_log_line_has_the_decoded_map_size_of_a_builtin_map(
+    client: httpx.Client, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A builtin (or Moving AI, map_server, image) map's size is known only once decoded."""
+    body = plan_body({"kind": "builtin", "name": "demo"}, {"cell": [2, 2]}, {"cell": [5, 5]})
+    fields = _logged_fields(client, caplog, body, "log-builtin")
+    assert fields["map_kind"] == "builtin" and fields["map_cells"] == 200 * 120
+    assert 0 <= fields["decode_ms"] <= fields["total_ms"]

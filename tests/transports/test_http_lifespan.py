@@ -92,7 +92,7 @@ def test_zenoh_transport_is_started_and_closed_with_the_app(
 
 
 class BrokenEngine(Engine):
-    def plan(self, request, *, cancel=None, on_progress=None):
+    def plan(self, request, **kwargs):
         raise RuntimeError("secret internals")
 
 

@@ -118,10 +118,10 @@ class GatedEngine(Engine):
         self.gate = threading.Event()
         self.started = threading.Event()
 
-    def plan(self, request, *, cancel=None, on_progress=None):
+    def plan(self, request, **kwargs):
         self.started.set()
         self.gate.wait(20.0)
-        return super().plan(request, cancel=cancel, on_progress=on_progress)
+        return super().plan(request, **kwargs)
 
 
 class InProcessReplica:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import asyncio
 import threading
 from collections.abc import Callable
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, TypeVar
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
@@ -100,8 +100,8 @@ async def plan(request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep)
         req = codec.decode(PlanRequest, raw)
         if req.request_id is None:
             req = req.model_copy(update={"request_id": rid})
-        noted.update(planner=req.planner, map_kind=req.map.kind, map_cells=_cells(req.map))
-        result = engine.plan(req, cancel=cancel)
+        noted["planner"] = req.planner
+        result = engine.plan(req, cancel=cancel, notes=noted)
         noted.update(status=result.status.value, planning_time_ms=round(result.planning_time_ms, 3))
         return codec.encode(result)
 
@@ -135,8 +135,7 @@ async def validate_path(
 
     def job(_: threading.Event) -> bytes:
         req = codec.decode(ValidatePathRequest, raw)
-        noted.update(map_kind=req.map.kind, map_cells=_cells(req.map))
-        result = engine.validate_path(req)
+        result = engine.validate_path(req, notes=noted)
         noted.update(status="VALID" if result.valid else "INVALID")
         return codec.encode(result)
 
@@ -179,12 +178,3 @@ async def readyz(request: Request) -> Response:
 
 
 ROUTERS = (plan_router, planners_router, paths_router, maps_router, health_router)
-
-
-def _cells(spec: Any) -> int | None:
-    """The map size the request declares, for the log line (None when only decoding tells)."""
-    if hasattr(spec, "width") and hasattr(spec, "height"):
-        return spec.width * spec.height
-    if spec.kind == "graph":
-        return len(spec.nodes)
-    return None

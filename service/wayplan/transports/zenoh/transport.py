@@ -252,11 +252,14 @@ class ZenohTransport:
         assert rid is not None
         spec = registry.get(request.planner)  # INVALID_PLANNER and bad options: before
         spec.parse_options(request.options)  # "accepted", like any malformed request
-        job.fields.update(request_id=rid, planner=spec.name, map_kind=request.map.kind)
+        job.fields.update(request_id=rid, planner=spec.name)
         accepted = Accepted(request_id=rid, replica=self.replica_id, planner=spec.name)
         self._reply(job, KIND_ACCEPTED, codec.encode(accepted))
         result = self.engine.plan(
-            request, cancel=job.cancel, on_progress=self._progress_reporter(job, rid)
+            request,
+            cancel=job.cancel,
+            on_progress=self._progress_reporter(job, rid),
+            notes=job.fields,
         )
         job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
         self._reply(job, KIND_RESULT, codec.encode(result))
@@ -283,8 +286,7 @@ class ZenohTransport:
 
     def _serve_validate_path(self, job: Job, body: bytes) -> str:
         request = codec.decode(ValidatePathRequest, body)
-        job.fields["map_kind"] = request.map.kind
-        result = self.engine.validate_path(request)
+        result = self.engine.validate_path(request, notes=job.fields)
         self._reply(job, KIND_RESULT, codec.encode(result))
         return "VALID" if result.valid else "INVALID"
 
@@ -341,7 +343,7 @@ class ZenohTransport:
             spec.parse_options(request.options)
             job.fields.update(request_id=rid, planner=spec.name)
             self._publish_status(robot, rid, STATUS_ACCEPTED, "")
-            result = self.engine.plan(request, cancel=job.cancel)
+            result = self.engine.plan(request, cancel=job.cancel, notes=job.fields)
             job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
             self._publish(self.keys.robot_path(robot), KIND_RESULT, codec.encode(result))
             self._publish_status(robot, rid, result.status.value, result.message)
