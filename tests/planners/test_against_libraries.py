@@ -20,7 +20,7 @@ import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from reference.strategies import Case, grid_cases
-from reference.support import grid_planners, solve
+from reference.support import grid_planners, solve, solve_case
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
@@ -152,27 +152,9 @@ def test_costs_equal_networkx(case: Case, connectivity: int, diagonal: str) -> N
     for planner, extra in runs:
         if optimal is None:
             with pytest.raises(NoValidPath):
-                solve(
-                    planner,
-                    case.grid,
-                    case.start,
-                    case.goal,
-                    cost_scale=case.cost_scale,
-                    traversable=case.traversable,
-                    **moves,
-                    **extra,
-                )
+                solve_case(planner, case, **moves, **extra)
             continue
-        out = solve(
-            planner,
-            case.grid,
-            case.start,
-            case.goal,
-            cost_scale=case.cost_scale,
-            traversable=case.traversable,
-            **moves,
-            **extra,
-        )
+        out = solve_case(planner, case, **moves, **extra)
         assert out.cost == pytest.approx(optimal, rel=1e-9, abs=1e-12), (planner, extra)
         walked = check_path_in_graph(graph, out.cells, case)
         assert walked == pytest.approx(out.cost, rel=1e-9, abs=1e-12), (planner, extra)
@@ -199,27 +181,9 @@ def test_costs_equal_scipy_to_many_goals(
         for planner, extra in (("dijkstra", {}), ("astar", {"heuristic": h})):
             if not np.isfinite(expected):
                 with pytest.raises(NoValidPath):
-                    solve(
-                        planner,
-                        case.grid,
-                        case.start,
-                        goal,
-                        cost_scale=case.cost_scale,
-                        traversable=case.traversable,
-                        **moves,
-                        **extra,
-                    )
+                    solve_case(planner, case, goal, **moves, **extra)
                 continue
-            out = solve(
-                planner,
-                case.grid,
-                case.start,
-                goal,
-                cost_scale=case.cost_scale,
-                traversable=case.traversable,
-                **moves,
-                **extra,
-            )
+            out = solve_case(planner, case, goal, **moves, **extra)
             assert out.cost == pytest.approx(expected, rel=1e-9, abs=1e-12), (planner, goal)
     assert (width, height) == case.grid.cost.shape[::-1]
 
@@ -233,27 +197,15 @@ def test_grassfire_hops_equal_bfs(case: Case, connectivity: int, diagonal: str) 
     hops_from_goal = nx.single_source_shortest_path_length(graph, case.goal)
     if case.start not in hops_from_goal:
         with pytest.raises(NoValidPath):
-            solve(
-                "grassfire", case.grid, case.start, case.goal, traversable=case.traversable, **moves
-            )
+            solve_case("grassfire", case, **moves)
         return
     hops = nx.shortest_path_length(graph, case.start, case.goal)  # unweighted
     assert hops == hops_from_goal[case.start]
-    out = solve(
-        "grassfire", case.grid, case.start, case.goal, traversable=case.traversable, **moves
-    )
+    out = solve_case("grassfire", case, **moves)
     assert len(out.cells) - 1 == hops
     check_path_in_graph(graph, out.cells, case)
     # The full field: hop counts from the goal everywhere, -1 where unreachable.
-    full = solve(
-        "grassfire",
-        case.grid,
-        case.start,
-        case.goal,
-        traversable=case.traversable,
-        return_field=True,
-        **moves,
-    )
+    full = solve_case("grassfire", case, return_field=True, **moves)
     expected = np.full(case.traversable.shape, -1)
     for (x, y), d in hops_from_goal.items():
         expected[y, x] = d
@@ -272,26 +224,18 @@ def test_weighted_astar_within_epsilon(
     graph = networkx_graph(case, connectivity, diagonal)
     if not nx.has_path(graph, case.start, case.goal):
         with pytest.raises(NoValidPath):
-            solve(
+            solve_case(
                 "astar",
-                case.grid,
-                case.start,
-                case.goal,
-                cost_scale=case.cost_scale,
-                traversable=case.traversable,
+                case,
                 epsilon=epsilon,
                 **search_options(connectivity, diagonal),
             )
         return
     optimal = nx.dijkstra_path_length(graph, case.start, case.goal)
     h = "octile" if connectivity == 8 else "manhattan"
-    out = solve(
+    out = solve_case(
         "astar",
-        case.grid,
-        case.start,
-        case.goal,
-        cost_scale=case.cost_scale,
-        traversable=case.traversable,
+        case,
         epsilon=epsilon,
         heuristic=h,
         **search_options(connectivity, diagonal),
@@ -310,9 +254,9 @@ def test_dfs_path_is_legal(case: Case, connectivity: int, diagonal: str) -> None
     moves = search_options(connectivity, diagonal)
     if not nx.has_path(graph, case.start, case.goal):
         with pytest.raises(NoValidPath):
-            solve("dfs", case.grid, case.start, case.goal, traversable=case.traversable, **moves)
+            solve_case("dfs", case, **moves)
         return
-    out = solve("dfs", case.grid, case.start, case.goal, traversable=case.traversable, **moves)
+    out = solve_case("dfs", case, **moves)
     check_path_in_graph(graph, out.cells, case)
     cells = [tuple(c) for c in out.cells.tolist()]
     assert len(set(cells)) == len(cells), "a DFS path visits no cell twice"

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference import naive
 from reference.strategies import Case, grid_cases
-from reference.support import grid_planners, open_cost, solve
+from reference.support import grid_planners, open_cost, solve, solve_case
 
 from wayplan.errors import NoValidPath
 from wayplan.grid import LETHAL, Grid
@@ -33,19 +33,6 @@ def reference_cost(case: Case, moves: dict) -> float | None:
     )
 
 
-def run(planner: str, case: Case, moves: dict, **options):
-    return solve(
-        planner,
-        case.grid,
-        case.start,
-        case.goal,
-        cost_scale=case.cost_scale,
-        traversable=case.traversable,
-        **moves,
-        **options,
-    )
-
-
 # ------------------------------------------------------------- against naive
 
 
@@ -57,9 +44,9 @@ def test_optimal_planners_match_the_reference(case: Case, moves: dict) -> None:
     for planner, options in (("dijkstra", {}), ("astar", {}), ("astar", {"heuristic": "zero"})):
         if expected is None:
             with pytest.raises(NoValidPath):
-                run(planner, case, moves, **options)
+                solve_case(planner, case, **moves, **options)
             continue
-        out = run(planner, case, moves, **options)
+        out = solve_case(planner, case, **moves, **options)
         assert out.cost == pytest.approx(expected, rel=1e-9, abs=1e-12), planner
         assert not naive.path_problems(out.cells, case.traversable, case.start, case.goal, **moves)
         assert naive.path_cost(out.cells, case.grid.cost, case.cost_scale) == pytest.approx(
@@ -75,13 +62,13 @@ def test_grassfire_and_dfs_match_the_reference(case: Case, moves: dict) -> None:
     if case.start not in hops:
         for planner in ("grassfire", "dfs"):
             with pytest.raises(NoValidPath):
-                run(planner, case, moves)
+                solve_case(planner, case, **moves)
         return
-    wave = run("grassfire", case, moves)
+    wave = solve_case("grassfire", case, **moves)
     assert len(wave.cells) - 1 == hops[case.start]
     # Each step of the grassfire path goes one hop nearer the goal.
     assert [hops[tuple(c)] for c in wave.cells.tolist()] == list(range(hops[case.start], -1, -1))
-    for out in (wave, run("dfs", case, moves)):
+    for out in (wave, solve_case("dfs", case, **moves)):
         assert not naive.path_problems(out.cells, case.traversable, case.start, case.goal, **moves)
 
 
@@ -92,12 +79,12 @@ def test_dijkstra_equals_astar_with_zero_heuristic(case: Case, moves: dict) -> N
     """Same costs (Dijkstra on grids uses a bucket queue, so ties may be broken differently
     and the expansion counts differ; both are optimal)."""
     try:
-        dijkstra = run("dijkstra", case, moves)
+        dijkstra = solve_case("dijkstra", case, **moves)
     except NoValidPath:
         with pytest.raises(NoValidPath):
-            run("astar", case, moves, heuristic="zero")
+            solve_case("astar", case, **moves, heuristic="zero")
         return
-    zero = run("astar", case, moves, heuristic="zero")
+    zero = solve_case("astar", case, **moves, heuristic="zero")
     assert zero.cost == pytest.approx(dijkstra.cost, rel=1e-12, abs=1e-12)
 
 
@@ -108,7 +95,7 @@ def test_looser_rules_never_cost_more(case: Case) -> None:
     costs = []
     for moves in MOVES[::-1]:
         try:
-            costs.append(run("dijkstra", case, moves.values[0]).cost)
+            costs.append(solve_case("dijkstra", case, **moves.values[0]).cost)
         except NoValidPath:
             costs.append(math.inf)
     assert costs == sorted(costs, reverse=True), costs
@@ -123,7 +110,7 @@ def test_cost_scale_never_lowers_the_cost_and_zero_is_geometric(case: Case, extr
         case.grid, case.traversable, case.start, case.goal, case.cost_scale + extra, case.seed
     )
     try:
-        base = run("dijkstra", geometric, moves)
+        base = solve_case("dijkstra", geometric, **moves)
     except NoValidPath:
         return
     # cost_scale 0: plain lengths, so the path is as cheap backwards as forwards.
@@ -137,8 +124,11 @@ def test_cost_scale_never_lowers_the_cost_and_zero_is_geometric(case: Case, extr
         **moves,
     )
     assert backwards.cost == pytest.approx(base.cost, rel=1e-9, abs=1e-12)
-    assert base.cost <= run("dijkstra", case, moves).cost + 1e-9
-    assert run("dijkstra", case, moves).cost <= run("dijkstra", heavier, moves).cost + 1e-9
+    assert base.cost <= solve_case("dijkstra", case, **moves).cost + 1e-9
+    assert (
+        solve_case("dijkstra", case, **moves).cost
+        <= solve_case("dijkstra", heavier, **moves).cost + 1e-9
+    )
 
 
 @pytest.mark.parametrize("planner", ["astar", "dijkstra", "grassfire", "dfs"])
@@ -149,7 +139,7 @@ def test_repeat_calls_are_identical(case: Case, planner: str) -> None:
     outcomes = []
     for _ in range(2):
         try:
-            out = run(planner, case, moves)
+            out = solve_case(planner, case, **moves)
             outcomes.append((out.cells.tolist(), out.cost, out.expanded))
         except NoValidPath as failure:
             outcomes.append(("no path", failure.expanded))

@@ -40,6 +40,20 @@ def solve(
     )
 
 
+def solve_case(planner: str, case, goal: tuple[int, int] | None = None, **options) -> PlannerOutput:
+    """``solve`` on a generated ``reference.strategies.Case`` (its grid, traversable mask,
+    cost scale, start and goal unless ``goal`` is given)."""
+    return solve(
+        planner,
+        case.grid,
+        case.start,
+        case.goal if goal is None else goal,
+        cost_scale=case.cost_scale,
+        traversable=case.traversable,
+        **options,
+    )
+
+
 def grid_planners() -> list[str]:
     return [spec.name for spec in registry.all_planners() if "grid" in spec.map_kinds]
 
