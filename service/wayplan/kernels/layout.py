@@ -29,3 +29,17 @@ def padded_cells(traversable: np.ndarray, cost: np.ndarray) -> np.ndarray:
     out = np.full((h + 2, w + 2), BLOCKED, dtype=np.uint8)
     _fill(traversable, cost, out.ravel())
     return out.ravel()
+
+
+@njit(**JIT)
+def unpad_indices(indices, padded_width, reverse):
+    """Padded flat indices -> ``(k, 2)`` array of ``[x, y]`` map cells, optionally in
+    reverse order (a traced chain runs goal -> start)."""
+    n = indices.shape[0]
+    out = np.empty((n, 2), dtype=np.int64)
+    for i in range(n):
+        index = indices[n - 1 - i] if reverse else indices[i]
+        y = index // padded_width
+        out[i, 0] = index - y * padded_width - 1
+        out[i, 1] = y - 1
+    return out

@@ -135,7 +135,7 @@ def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutpu
     if n < 0:
         raise RuntimeError("path reconstruction failed after a successful search")
     return PlannerOutput(
-        expanded=expanded, cells=grid.to_cells(chain[:n][::-1]), cost=float(g[grid.goal])
+        expanded=expanded, cells=grid.to_cells(chain[:n], reverse=True), cost=float(g[grid.goal])
     )
 
 

@@ -49,4 +49,4 @@ def dfs(problem: GridProblem, options: DfsOptions, termination: Termination) -> 
     run_sliced(step, lambda: int(state[1]), termination, "dfs")
     chain = np.empty(grid.size, dtype=np.int64)
     n = trace_parents(parent, grid.goal, chain)
-    return PlannerOutput(expanded=int(state[1]), cells=grid.to_cells(chain[:n][::-1]))
+    return PlannerOutput(expanded=int(state[1]), cells=grid.to_cells(chain[:n], reverse=True))

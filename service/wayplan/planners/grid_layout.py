@@ -13,7 +13,7 @@ from pydantic import Field
 from wayplan.errors import NoValidPath
 from wayplan.grid import MAX_TRAVERSABLE
 from wayplan.kernels import config as kc
-from wayplan.kernels.layout import padded_cells
+from wayplan.kernels.layout import padded_cells, unpad_indices
 from wayplan.kernels.neighbours import neighbour_table
 from wayplan.planners.base import GridProblem, Termination
 from wayplan.planners.registry import PlannerOptions
@@ -90,10 +90,9 @@ class PaddedGrid:
     def _index(padded_width: int, cell: tuple[int, int]) -> int:
         return (cell[1] + 1) * padded_width + (cell[0] + 1)
 
-    def to_cells(self, indices: np.ndarray) -> np.ndarray:
-        """Padded flat indices -> (k, 2) array of [x, y] map cells."""
-        indices = np.asarray(indices, dtype=np.int64)
-        return np.column_stack([indices % self.width - 1, indices // self.width - 1])
+    def to_cells(self, indices: np.ndarray, *, reverse: bool = False) -> np.ndarray:
+        """Padded flat indices -> (k, 2) array of [x, y] map cells (``reverse``: last first)."""
+        return unpad_indices(np.asarray(indices, dtype=np.int64), self.width, reverse)
 
     def unpad_field(self, values: np.ndarray) -> np.ndarray:
         return values.reshape(-1, self.width)[1:-1, 1:-1]
