@@ -12,40 +12,17 @@ port, for tests and benchmarks.
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
 from types import TracebackType
 
 from wayplan.engine import Engine
+from wayplan.logs import configure_logging
 from wayplan.settings import WayplanSettings
 from wayplan.workers import WorkerPool
 
 log = logging.getLogger("wayplan")
-
-
-class JsonFormatter(logging.Formatter):
-    """One JSON object per line; a record's ``wayplan_fields`` become top-level keys."""
-
-    def format(self, record: logging.LogRecord) -> str:
-        line = {"ts": round(record.created, 3), "level": record.levelname, "logger": record.name}
-        fields = getattr(record, "wayplan_fields", None)
-        if isinstance(fields, dict):
-            line.update(fields)
-        else:
-            line["msg"] = record.getMessage()
-        if record.exc_info:
-            line["exc"] = self.formatException(record.exc_info)
-        return json.dumps(line, default=str)
-
-
-def configure_logging(settings: WayplanSettings) -> None:
-    handler = logging.StreamHandler()
-    handler.setFormatter(JsonFormatter())
-    root = logging.getLogger()
-    root.handlers[:] = [handler]
-    root.setLevel(settings.log_level.upper())
 
 
 def _config(settings: WayplanSettings, engine: Engine | None, **overrides: object):

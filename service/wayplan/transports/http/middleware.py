@@ -9,7 +9,6 @@ ours or Starlette's, the same ``{"error": {...}}`` body.
 
 from __future__ import annotations
 
-import json
 import logging
 import re
 import time
@@ -27,6 +26,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from wayplan.errors import Busy, ErrorCode, InvalidRequest, PayloadTooLarge, RequestError
+from wayplan.logs import log_fields
 from wayplan.transports import codec
 
 log = logging.getLogger("wayplan.http")
@@ -103,7 +103,7 @@ class RequestContextMiddleware:
             fields["http_status"] = http_status[0] if http_status else None
             fields["total_ms"] = round((time.perf_counter() - started) * 1000.0, 3)
             line = dict(fields)  # a copy: a canceled job's worker may still be writing
-            log.info(json.dumps(line), extra={"wayplan_fields": line})
+            log_fields(log, logging.INFO, line)
 
 
 class BodyLimitMiddleware:

@@ -15,7 +15,7 @@ from wayplan.workers import WorkerPool
 
 def run_zenoh_service(settings: WayplanSettings) -> None:
     """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
-    from wayplan.server import configure_logging
+    from wayplan.logs import configure_logging
 
     configure_logging(settings)
     zenoh.try_init_log_from_env()
