@@ -43,6 +43,27 @@ def no_traceback(proc: subprocess.CompletedProcess) -> None:
     assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr
 
 
+def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
+    """``wayplan planners | head -1``: the pipe closes before the listing is written."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
+    read, write = os.pipe()
+    os.close(read)  # nobody will ever read: the first write raises EPIPE
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "wayplan", "planners"],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            timeout=120,
+            check=False,
+        )
+    finally:
+        os.close(write)
+    assert proc.returncode == 141
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
+
+
 def test_planners_lists_the_registry() -> None:
     proc = wayplan("planners")
     assert proc.returncode == 0, proc.stderr

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from typing import Any
 
@@ -221,11 +222,17 @@ def _glue_negative_coordinates(argv: list[str]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = _parser().parse_args(_glue_negative_coordinates(argv))
-    if args.command == "plan":
-        return _plan(args)
-    if args.command == "planners":
-        return _planners()
-    return _serve(args)
+    try:
+        if args.command == "plan":
+            return _plan(args)
+        if args.command == "planners":
+            return _planners()
+        return _serve(args)
+    except BrokenPipeError:
+        # The reader went away (``wayplan planners | head``): stop quietly, as Unix tools
+        # do. Point stdout at devnull so the interpreter's final flush does not fail too.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a killed writer
 
 
 if __name__ == "__main__":
