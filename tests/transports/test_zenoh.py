@@ -418,6 +418,36 @@ def test_docs_python_example_runs_as_written(replica: InProcessReplica, capsys) 
     assert '"status":"SUCCEEDED"' in lines[1]
 
 
+def test_a_config_file_gets_the_slow_client_protection_unless_it_sets_its_own(
+    tmp_path,
+) -> None:
+    from wayplan.transports.zenoh.config import build_config, service_defaults
+
+    bare = tmp_path / "bare.json5"
+    bare.write_text("{ mode: 'peer', scouting: { multicast: { enabled: false } } }\n")
+    config = build_config(replica_settings("filed", zenoh_config_file=str(bare)))
+
+    def set_fields(value):  # Zenoh fills unset fields of a rule in as null
+        if isinstance(value, dict):
+            return {k: set_fields(v) for k, v in value.items() if v is not None}
+        return [set_fields(v) for v in value] if isinstance(value, list) else value
+
+    for key, value in service_defaults("wayplan").items():
+        assert set_fields(json.loads(config.get_json(key))) == value, key
+    own = tmp_path / "own.json5"
+    own.write_text(
+        "{ mode: 'peer', qos: { network: [ { messages: ['put'], flows: ['egress'],\n"
+        "  overwrite: { priority: 'data_high' } } ] },\n"
+        "  transport: { link: { tx: { queue: { congestion_control: { drop: {\n"
+        "    wait_before_drop: 5000 } } } } } } }\n"
+    )
+    config = build_config(replica_settings("filed", zenoh_config_file=str(own)))
+    rules = json.loads(config.get_json("qos/network"))
+    assert len(rules) == 1 and rules[0]["messages"] == ["put"]
+    wait = "transport/link/tx/queue/congestion_control/drop/wait_before_drop"
+    assert json.loads(config.get_json(wait)) == 5000
+
+
 def test_zenoh_config_file_replaces_the_session_settings(tmp_path) -> None:
     listen = endpoint()
     config = tmp_path / "zenoh.json5"

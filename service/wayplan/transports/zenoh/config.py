@@ -41,18 +41,30 @@ def service_defaults(namespace: str) -> dict[str, Any]:
 
 
 def build_config(settings: WayplanSettings) -> zenoh.Config:
-    """``settings.zenoh_config_file`` as is, or a config from the ``zenoh_*`` settings."""
+    """``settings.zenoh_config_file``, or a config from the ``zenoh_*`` settings; both
+    with :func:`service_defaults` where they leave those keys at Zenoh's defaults."""
+    namespace = settings.zenoh_namespace.strip("/")
     if settings.zenoh_config_file:
-        return zenoh.Config.from_file(settings.zenoh_config_file)
+        return with_service_defaults(zenoh.Config.from_file(settings.zenoh_config_file), namespace)
     values: dict[str, Any] = {
         "mode": settings.zenoh_mode,
         "connect/endpoints": list(settings.zenoh_connect),
         "scouting/multicast/enabled": settings.zenoh_scouting,
-        **service_defaults(settings.zenoh_namespace.strip("/")),
+        **service_defaults(namespace),
     }
     if settings.zenoh_mode != "client":  # a client never listens
         values["listen/endpoints"] = list(settings.zenoh_listen)
     return config_from(values)
+
+
+def with_service_defaults(config: zenoh.Config, namespace: str) -> zenoh.Config:
+    """Add each of :func:`service_defaults` that ``config`` leaves at Zenoh's default (no
+    network QoS rules, default drop waits): a file that sets its own keeps them."""
+    untouched = config_from({})
+    for key, value in service_defaults(namespace).items():
+        if config.get_json(key) == untouched.get_json(key):
+            config.insert_json5(key, json.dumps(value))
+    return config
 
 
 def config_from(values: dict[str, Any]) -> zenoh.Config:
