@@ -28,7 +28,6 @@ import json
 import os
 import socket
 import sys
-import threading
 from dataclasses import asdict
 from typing import Any
 
@@ -47,6 +46,7 @@ from bench.transport import (
     run_cli,
 )
 from wayplan.transports.zenoh.protocol import Keys
+from wayplan.transports.zenoh.replicas import LiveReplicas
 from wayplan_client.zenoh import ZenohClient, client_config
 
 OVERHEAD_TARGET_MS = 1.0
@@ -79,19 +79,11 @@ class ZenohServer(ChildServer):
 
 
 def wait_for_token(session: zenoh.Session, replica: str, timeout_s: float) -> bool:
-    seen = threading.Event()
-    keys = Keys()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        alive = sample.kind == zenoh.SampleKind.PUT
-        if alive and keys.replica_of_alive(str(sample.key_expr)) == replica:
-            seen.set()
-
-    subscriber = session.liveliness().declare_subscriber(keys.alive_any, on_sample, history=True)
+    live = LiveReplicas(session, Keys())
     try:
-        return seen.wait(timeout_s)
+        return live.wait_for(lambda alive: replica in alive, timeout_s)
     finally:
-        subscriber.undeclare()
+        live.close()
 
 
 def over_zenoh(session: zenoh.Session, case: Case) -> CallFactory:

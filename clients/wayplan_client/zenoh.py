@@ -10,10 +10,8 @@ reply of a plan stream.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
-import threading
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -37,6 +35,7 @@ from wayplan.transports.zenoh.protocol import (
     Progress,
     parse_attachment,
 )
+from wayplan.transports.zenoh.replicas import LiveReplicas
 from wayplan_client import _requests
 from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
 
@@ -97,16 +96,12 @@ class ZenohClient:
         self.discovery_timeout_s = discovery_timeout_s
         self.max_attempts = max(1, max_attempts)
         self.answered: Counter[str] = Counter()
-        self._lock = threading.Lock()
-        self._changed = threading.Condition(self._lock)
-        self._replicas: set[str] = set()
         self._watchers: dict[str, set[_Watch]] = {}
         self._turn = 0
         self._own_session = session is None
         self._session = session or zenoh.open(config or client_config(connect, mode=mode))
-        self._liveliness = self._session.liveliness().declare_subscriber(
-            self.keys.alive_any, self._on_liveliness, history=True
-        )
+        # Its condition also guards the watchers and the turn.
+        self._live = LiveReplicas(self._session, self.keys, on_change=self._replica_changed)
 
     # ------------------------------------------------------------- the API
 
@@ -148,17 +143,14 @@ class ZenohClient:
 
     def replicas(self) -> list[str]:
         """The replicas whose liveliness token is up, sorted."""
-        with self._lock:
-            return sorted(self._replicas)
+        return self._live.sorted()
 
     def wait_for_replicas(self, count: int = 1, timeout_s: float = 10.0) -> bool:
         """Wait until at least ``count`` replicas are live; False on timeout."""
-        with self._changed:
-            return self._changed.wait_for(lambda: len(self._replicas) >= count, timeout_s)
+        return self._live.wait_for(lambda live: len(live) >= count, timeout_s)
 
     def close(self) -> None:
-        with contextlib.suppress(zenoh.ZError):  # the session may already be closed
-            self._liveliness.undeclare()
+        self._live.close()
         if self._own_session:
             self._session.close()
 
@@ -170,26 +162,19 @@ class ZenohClient:
 
     # ---------------------------------------------------------- replicas
 
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        replica = self.keys.replica_of_alive(str(sample.key_expr))
-        if replica is None:
-            return
-        with self._changed:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self._replicas.add(replica)
-            else:
-                self._replicas.discard(replica)
-                for watch in self._watchers.get(replica, ()):
-                    watch.replica_left()
-            self._changed.notify_all()
+    def _replica_changed(self, replica: str, alive: bool) -> None:
+        if not alive:
+            for watch in self._watchers.get(replica, ()):
+                watch.replica_left()
 
     def _pick(self, exclude: set[str]) -> str | None:
         """The next live replica in turn, skipping ``exclude``; on a first try, waits up
         to ``discovery_timeout_s`` for a first token."""
-        with self._changed:
-            if not self._replicas and not exclude:
-                self._changed.wait_for(lambda: bool(self._replicas), self.discovery_timeout_s)
-            candidates = sorted(self._replicas - exclude)
+        live = self._live
+        with live.changed:
+            if not live.alive and not exclude:
+                live.changed.wait_for(lambda: bool(live.alive), self.discovery_timeout_s)
+            candidates = sorted(live.alive - exclude)
             if not candidates:
                 return None
             replica = candidates[self._turn % len(candidates)]
@@ -256,7 +241,7 @@ class ZenohClient:
                 answered_by = fields.get("replica", replica or "")
                 if kind == KIND_RESULT:
                     finished = True
-                    with self._lock:
+                    with self._live.changed:
                         self.answered[answered_by] += 1
                 yield kind, sample.payload.to_bytes(), answered_by
                 if finished:
@@ -274,12 +259,12 @@ class ZenohClient:
 
     def _watch(self, replica: str | None, watch: _Watch) -> None:
         if replica is not None:
-            with self._lock:
+            with self._live.changed:
                 self._watchers.setdefault(replica, set()).add(watch)
 
     def _unwatch(self, replica: str | None, watch: _Watch) -> None:
         if replica is not None:
-            with self._lock:
+            with self._live.changed:
                 self._watchers.get(replica, set()).discard(watch)
 
 

@@ -5,6 +5,7 @@
 - :mod:`.jobs`: the work in flight, its admission to the pool and its shutdown;
 - :mod:`.payloads`, :mod:`.logs`: payload encodings, log lines, calls that may fail;
 - :mod:`.config`: the ``zenoh.Config`` built from the settings;
+- :mod:`.replicas`: the live replica set, from liveliness tokens (service and client);
 - :mod:`.protocol`: keys, attachment, stream models, robot-channel owner (no ``zenoh``
   import: the client library uses it too);
 - :mod:`.service`: ``run_zenoh_service``, Zenoh without HTTP.

@@ -45,6 +45,7 @@ from wayplan.transports.zenoh.protocol import (
     check_chunk,
     owner,
 )
+from wayplan.transports.zenoh.replicas import LiveReplicas
 from wayplan.workers import WorkerPool
 
 log = logging.getLogger("wayplan.zenoh")
@@ -68,13 +69,12 @@ class ZenohTransport:
         self.pool = pool
         self.keys = Keys(settings.zenoh_namespace)
         self.replica_id = check_chunk(settings.replica_id, "replica id")
-        self._lock = threading.Lock()  # guards the live replicas and the session's close
+        self._lock = threading.Lock()  # guards the session's close
         self._jobs = JobBook(pool, self._answer_dropped)
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
-        self._liveliness: Any = None
+        self._live: LiveReplicas | None = None
         self._token: zenoh.LivelinessToken | None = None
-        self._live: set[str] = {self.replica_id}
         self._services: dict[str, Callable[[Job, bytes], str]] = {
             "plan": self._serve_plan,
             "validate-path": self._serve_validate_path,
@@ -95,8 +95,8 @@ class ZenohTransport:
         self._session = session
         try:
             # Peers first, so the robot-channel owner is known before requests arrive.
-            self._liveliness = session.liveliness().declare_subscriber(
-                self.keys.alive_any, self._on_liveliness, history=True
+            self._live = LiveReplicas(
+                session, self.keys, always=[self.replica_id], on_change=self._replica_changed
             )
             self._jobs.open()
             for service in SERVICES:
@@ -115,7 +115,7 @@ class ZenohTransport:
             self._token = session.liveliness().declare_token(self.keys.alive(self.replica_id))
         except BaseException:
             self._jobs.stop()
-            self._session, self._declared, self._liveliness = None, [], None
+            self._session, self._declared, self._live = None, [], None
             quietly(session.close)
             raise
         settings = self.settings
@@ -140,9 +140,8 @@ class ZenohTransport:
         if self._token is not None:
             quietly(self._token.undeclare)
             self._token = None
-        if self._liveliness is not None:
-            quietly(self._liveliness.undeclare)
-            self._liveliness = None
+        if self._live is not None:
+            self._live.close()
         quietly(session.close)
         self._session = None
         log.info("zenoh replica %s closed", self.replica_id)
@@ -154,23 +153,15 @@ class ZenohTransport:
     # ------------------------------------------------------------- replicas
 
     def live_replicas(self) -> list[str]:
-        with self._lock:
-            return sorted(self._live)
+        live = self._live
+        return live.sorted() if live is not None else [self.replica_id]
 
     def owns(self, robot_id: str) -> bool:
         return owner(robot_id, self.live_replicas()) == self.replica_id
 
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        replica = self.keys.replica_of_alive(str(sample.key_expr))
-        if replica is None or replica == self.replica_id:
-            return
-        with self._lock:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self._live.add(replica)
-            else:
-                self._live.discard(replica)
-            live = sorted(self._live)
-        log.info("zenoh replicas now %s", ",".join(live))
+    def _replica_changed(self, replica: str, alive: bool) -> None:
+        assert self._live is not None
+        log.info("zenoh replicas now %s", ",".join(sorted(self._live.alive)))
 
     # ------------------------------------------------------------ admission
 
