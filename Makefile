@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint schemas bench clean
+.PHONY: run test lint schemas bench clean kernel-cache
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,21 +16,32 @@ $(VENV)/.bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
 	touch $(VENV)/.bench
 
-run: $(STAMP)
+# numba invalidates a cached kernel only when its own file changes, not when a helper it
+# inlines from another file (heap.py, neighbours.py) does: drop the checkout's kernel
+# cache whenever any kernel source differs from the last run.
+KERNEL_HASH = $(shell cat service/wayplan/kernels/*.py | cksum | cut -d' ' -f1)
+kernel-cache:
+	@if [ "$$(cat .kernel-cache-hash 2>/dev/null)" != "$(KERNEL_HASH)" ]; then \
+		find service bench -name '*.nbi' -delete -o -name '*.nbc' -delete; \
+		echo "$(KERNEL_HASH)" > .kernel-cache-hash; \
+	fi
+
+run: $(STAMP) kernel-cache
 	$(BIN)/wayplan serve --host 127.0.0.1 --port 8000
 
 lint: $(STAMP)
 	$(BIN)/ruff check service clients tests bench
 	$(BIN)/ruff format --check service clients tests bench
 
-test: lint
+test: lint kernel-cache
 	$(BIN)/python -m pytest -q
 
 schemas: $(STAMP)
 	$(BIN)/python -m wayplan.schemas schemas
 
-bench: $(VENV)/.bench
+bench: $(VENV)/.bench kernel-cache
 	$(BIN)/python -m bench
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache .kernel-cache-hash
+	find service bench -name '*.nbi' -delete -o -name '*.nbc' -delete

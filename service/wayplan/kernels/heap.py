@@ -41,12 +41,26 @@ def sift_down(hk, hid, slot, size):
         first = 4 * slot + 1
         if first >= size:
             break
-        best = first
-        best_key = hk[first]
-        for child in range(first + 1, min(first + 4, size)):
-            if hk[child] < best_key:
-                best_key = hk[child]
-                best = child
+        if first + 3 < size:
+            # All four children: pick the smallest with selects, not branches (which
+            # child wins is a coin toss the predictor cannot learn).
+            k0 = hk[first]
+            k1 = hk[first + 1]
+            k2 = hk[first + 2]
+            k3 = hk[first + 3]
+            a = first if k0 <= k1 else first + 1
+            ka = min(k0, k1)
+            b = first + 2 if k2 <= k3 else first + 3
+            kb = min(k2, k3)
+            best = a if ka <= kb else b
+            best_key = min(ka, kb)
+        else:
+            best = first
+            best_key = hk[first]
+            for child in range(first + 1, size):
+                if hk[child] < best_key:
+                    best_key = hk[child]
+                    best = child
         if best_key >= key:
             break
         hk[slot] = best_key
