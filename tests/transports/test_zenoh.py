@@ -375,6 +375,12 @@ def test_robot_channel_round_trip(session: zenoh.Session, replica: InProcessRepl
         bad = box.wait_final("bad-1")
         assert [s.status for s in bad] == ["INVALID_REQUEST"], bad
         assert bad[0].details and bad[0].message
+
+        unknown = {**DEMO_PLAN, "planner": "teleport", "request_id": "bad-2"}
+        session.put("wayplan/robot/r1/plan/request", json.dumps(unknown))
+        refused = box.wait_final("bad-2")
+        assert [s.status for s in refused] == ["INVALID_PLANNER"], refused
+        assert "astar" in refused[0].message
         assert [p.request_id for p in box.path] == ["trip-1"]  # no path for a bad request
     finally:
         box.close()

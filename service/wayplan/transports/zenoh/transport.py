@@ -22,7 +22,7 @@ import zenoh
 from pydantic import TypeAdapter
 
 from wayplan.engine import Engine
-from wayplan.errors import Busy, ErrorCode, InvalidRequest, PayloadTooLarge, RequestError
+from wayplan.errors import Busy, ErrorCode, PayloadTooLarge, RequestError
 from wayplan.models import PlannerInfo, PlanRequest, ValidatePathRequest
 from wayplan.planners import registry
 from wayplan.settings import WayplanSettings
@@ -235,16 +235,22 @@ class ZenohTransport:
     def _reply_error(self, query: zenoh.Query, exc: Exception) -> None:
         quietly(query.reply_err, codec.encode_json(codec.error_body(exc)), encoding=JSON)
 
-    def _serve_plan(self, job: Job, body: bytes) -> str:
+    def _checked_plan(self, job: Job, body: bytes) -> PlanRequest:
+        """The plan request in ``body``, with an id (its own or a new one). A malformed
+        request, an unknown planner or bad options raise here, before "accepted"."""
         request = codec.decode(PlanRequest, body)
         if request.request_id is None:
             request = request.model_copy(update={"request_id": uuid.uuid4().hex})
+        spec = registry.get(request.planner)
+        spec.parse_options(request.options)
+        job.fields.update(request_id=request.request_id, planner=spec.name)
+        return request
+
+    def _serve_plan(self, job: Job, body: bytes) -> str:
+        request = self._checked_plan(job, body)
         rid = request.request_id
         assert rid is not None
-        spec = registry.get(request.planner)  # INVALID_PLANNER and bad options: before
-        spec.parse_options(request.options)  # "accepted", like any malformed request
-        job.fields.update(request_id=rid, planner=spec.name)
-        accepted = Accepted(request_id=rid, replica=self.replica_id, planner=spec.name)
+        accepted = Accepted(request_id=rid, replica=self.replica_id, planner=request.planner)
         self._reply(job, KIND_ACCEPTED, codec.encode(accepted))
         result = self.engine.plan(
             request,
@@ -324,15 +330,11 @@ class ZenohTransport:
             check_encoding(job.encoding)
             body = job.payload.to_bytes()
             try:
-                request = codec.decode(PlanRequest, body)
-            except InvalidRequest:
-                rid = peek_request_id(body)
+                request = self._checked_plan(job, body)
+            except RequestError:
+                rid = peek_request_id(body)  # the status names the request if it can
                 raise
-            rid = request.request_id or uuid.uuid4().hex
-            request = request.model_copy(update={"request_id": rid})
-            spec = registry.get(request.planner)
-            spec.parse_options(request.options)
-            job.fields.update(request_id=rid, planner=spec.name)
+            rid = request.request_id
             self._publish_status(robot, rid, STATUS_ACCEPTED, "")
             result = self.engine.plan(request, cancel=job.cancel, notes=job.fields)
             job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
