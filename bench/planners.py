@@ -183,6 +183,7 @@ def _grid_values(grid: PaddedGrid, work: np.ndarray, g: np.ndarray) -> dict:
         "diagonal_rule": grid.diagonal_rule,
         "goal": -1,
         "g": g,
+        "came": np.empty(grid.size, dtype=np.uint8),
         "budget": 65_536,
     }
 

@@ -24,7 +24,7 @@ from wayplan.kernels.search import (
     grid_search_slice,
     search_buffers,
     search_start,
-    trace_grid_path,
+    trace_came,
 )
 from wayplan.kernels.wavefront import wavefront_slice
 
@@ -81,6 +81,7 @@ def heap_sweep(
     """A full Dijkstra sweep (goal -1) with a heap of ``capacity`` slots, carved out of
     a larger buffer whose tail is a guard band that must stay untouched."""
     work = p.cells.copy()
+    came = np.empty(work.size, dtype=np.uint8)
     g, _, _, state = search_buffers(work.size, 1, g_unset=0.0)
     keys = np.full(capacity + 4096, GUARD)
     ids = np.full(capacity + 4096, -7, dtype=np.int64)
@@ -102,6 +103,7 @@ def heap_sweep(
             0.0,
             kc.H_ZERO,
             g,
+            came,
             hk,
             hid,
             state,
@@ -112,7 +114,7 @@ def heap_sweep(
         if status != kc.RUNNING:
             break
     assert np.all(keys[capacity:] == GUARD) and np.all(ids[capacity:] == -7), "heap overrun"
-    return status, g, int(state[1])
+    return status, g, int(state[1]), came
 
 
 def random_cost(seed: int, width: int, height: int, density: float = 0.2) -> np.ndarray:
@@ -197,13 +199,13 @@ def test_a_tiny_heap_compacts_instead_of_overrunning() -> None:
     cost = random_cost(1, 40, 40, density=0.1)
     p = Padded(cost, cost_scale=20.0)
     sizes: list[tuple[int, int]] = []
-    status, g_roomy, expanded = heap_sweep(
+    status, g_roomy, expanded, _ = heap_sweep(
         p, (0, 0), capacity=p.cells.size + 8, budget=1, sizes=sizes
     )
     capacity = max(open_cells for _, open_cells in sizes) + len(p.offsets)
     peak = max(entries for entries, _ in sizes)
     assert peak + len(p.offsets) > capacity, "the case would not need compaction"
-    status, g_tiny, expanded_tiny = heap_sweep(p, (0, 0), capacity=capacity)
+    status, g_tiny, expanded_tiny, _ = heap_sweep(p, (0, 0), capacity=capacity)
     assert status == kc.EXHAUSTED
     assert expanded_tiny == expanded
     reference = naive.dijkstra_all(p.traversable, cost, (0, 0), cost_scale=20.0)
@@ -216,8 +218,10 @@ def test_a_tiny_heap_compacts_instead_of_overrunning() -> None:
 @pytest.mark.parametrize("budget", [1, 2, 7, 1000])
 def test_heap_search_slices_resume_exactly(budget: int) -> None:
     p = Padded(random_cost(2, 25, 20))
-    _, g_once, expanded_once = heap_sweep(p, (0, 0), capacity=p.cells.size + 8)
-    _, g_sliced, expanded_sliced = heap_sweep(p, (0, 0), capacity=p.cells.size + 8, budget=budget)
+    _, g_once, expanded_once, _ = heap_sweep(p, (0, 0), capacity=p.cells.size + 8)
+    _, g_sliced, expanded_sliced, _ = heap_sweep(
+        p, (0, 0), capacity=p.cells.size + 8, budget=budget
+    )
     assert expanded_sliced == expanded_once
     assert np.array_equal(g_sliced, g_once)
 
@@ -230,26 +234,19 @@ def test_trace_reproduces_the_cost(diagonal: int) -> None:
     p = Padded(cost, diagonal=diagonal, cost_scale=3.0)
     reference = naive.dijkstra_all(p.traversable, cost, (0, 0), diagonal=p.rule, cost_scale=3.0)
     goal = max(reference, key=reference.get)  # the farthest reachable cell
-    status, g, _ = heap_sweep(p, (0, 0), capacity=p.cells.size + 8, goal=p.index(*goal))
+    status, g, _, came = heap_sweep(p, (0, 0), capacity=p.cells.size + 8, goal=p.index(*goal))
     assert status == kc.FOUND
-    out = np.empty(p.cells.size, dtype=np.int64)
-    n = trace_grid_path(
-        p.cells,
-        p.cost_per_unit,
-        p.offsets,
-        p.lengths,
-        p.side_a,
-        p.side_b,
-        p.diagonal,
-        g,
-        p.index(0, 0),
-        p.index(*goal),
-        out,
-    )
-    path = [p.cell(i) for i in out[:n][::-1]]
-    assert not naive.path_problems(path, p.traversable, (0, 0), goal, diagonal=p.rule)
-    assert naive.path_cost(path, cost, 3.0) == pytest.approx(reference[goal], rel=1e-12)
+    check_trace(p, cost, came, goal, reference[goal])
     assert g[p.index(*goal)] == pytest.approx(reference[goal], rel=1e-12)
+
+
+def check_trace(p: Padded, cost: np.ndarray, came, goal: tuple[int, int], optimum: float) -> None:
+    """The path ``trace_came`` walks back is legal under the rule and costs the optimum."""
+    cells = trace_came(came, p.offsets, p.pw, p.index(0, 0), p.index(*goal))
+    path = [tuple(c) for c in cells.tolist()]
+    assert path[0] == (0, 0) and path[-1] == goal
+    assert not naive.path_problems(path, p.traversable, (0, 0), goal, diagonal=p.rule)
+    assert naive.path_cost(path, cost, p.cost_scale) == pytest.approx(optimum, rel=1e-12)
 
 
 # --------------------------------------------------------------- bucket queue
@@ -260,6 +257,7 @@ def bucket_sweep(p: Padded, start: tuple[int, int], capacity: int, budget: int =
     assert ring is not None
     work = p.cells.copy()
     g = np.zeros(work.size)
+    came = np.empty(work.size, dtype=np.uint8)
     h, w = p.traversable.shape
     queue_cell, heads, tails, state = bucket_buffers(ring, h, w, capacity)
     bucket_start(p.index(*start), queue_cell, tails, state)
@@ -274,6 +272,7 @@ def bucket_sweep(p: Padded, start: tuple[int, int], capacity: int, budget: int =
             p.diagonal,
             -1,
             g,
+            came,
             queue_cell,
             heads,
             tails,
@@ -281,26 +280,28 @@ def bucket_sweep(p: Padded, start: tuple[int, int], capacity: int, budget: int =
             budget,
         )
         if status != kc.RUNNING:
-            return status, g, int(state[2]), tails - heads
+            return status, g, int(state[2]), tails - heads, came
 
 
 @pytest.mark.parametrize("budget", [1, 5, 10**9])
 def test_bucket_queue_matches_the_reference(budget: int) -> None:
     cost = random_cost(4, 30, 25)
     p = Padded(cost, cost_scale=2.0)
-    status, g, _, _ = bucket_sweep(p, (0, 0), capacity=1 << 12, budget=budget)
+    status, g, _, _, came = bucket_sweep(p, (0, 0), capacity=1 << 12, budget=budget)
     assert status == kc.EXHAUSTED
     reference = naive.dijkstra_all(p.traversable, cost, (0, 0), cost_scale=2.0)
     assert g_by_cell(p, g) == pytest.approx(
         {c: v for c, v in reference.items() if c != (0, 0)}, rel=1e-12
     )
+    for goal in sorted(reference, key=reference.get)[-5:]:  # the farthest cells
+        check_trace(p, cost, came, goal, reference[goal])
 
 
 def test_bucket_queue_reports_overflow_instead_of_overwriting() -> None:
     """A queue of 4 slots cannot hold an open map's wavefront: the kernel must say so
     (the planner then falls back to the heap) and never hold more than fits."""
     p = Padded(np.zeros((20, 20), dtype=np.uint8))
-    status, _, _, lengths = bucket_sweep(p, (10, 10), capacity=4)
+    status, _, _, lengths, _ = bucket_sweep(p, (10, 10), capacity=4)
     assert status == OVERFLOW
     assert np.all(lengths <= 4) and np.all(lengths >= 0)
 

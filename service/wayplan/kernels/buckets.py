@@ -74,13 +74,15 @@ def bucket_dijkstra_slice(
     diagonal_rule,
     goal,
     g,
+    came,
     queue_cell,
     heads,
     tails,
     state,
     budget,
 ):
-    """``goal < 0`` sweeps the whole component. ``cells`` is the search's own copy."""
+    """``goal < 0`` sweeps the whole component. ``cells`` is the search's own copy;
+    ``came`` gets each reached cell's incoming move, as in ``grid_search_slice``."""
     ring, capacity = queue_cell.shape
     mask = capacity - 1
     ring_mask = ring - 1
@@ -128,6 +130,7 @@ def bucket_dijkstra_slice(
                     status = OVERFLOW
                     break
                 g[nxt] = g_new
+                came[nxt] = k
                 tails[bucket] = tail + 1
                 queued += 1
                 queue_cell[bucket, tail & mask] = nxt

@@ -6,10 +6,10 @@ step costs at least 1, so only the start has g = 0 and it is expanded first. Exp
 cells are marked CLOSED in the search's own padded cell array; a graph search uses a
 per-node ``closed`` array and ``g`` starting at infinity.
 
-A grid search keeps no parent array: ``trace_grid_path`` walks back from the goal
-to a neighbour whose g plus the step cost reproduces the cell's g exactly (the
-same floating-point expression as in the search), which saves a random 8-byte
-write per push.
+A grid search records, per reached cell, the direction it was reached from (one
+byte in ``came``, written with its g); ``trace_came`` walks those back from the goal.
+A byte per improvement is cheaper than an 8-byte parent index, and the walk back
+is a plain chain (a 63k-cell maze path in ~0.1 ms).
 
 Heap keys are ``g + weight * (1 + TIE_BREAK) * h``: among equal f the node nearer the
 goal (larger g) comes first, which on open maps sends A* straight at the goal. It
@@ -24,7 +24,6 @@ import numpy as np
 from numba import njit
 
 from wayplan.kernels.config import (
-    BLOCKED,
     CLOSED,
     EXHAUSTED,
     FOUND,
@@ -80,6 +79,7 @@ def grid_search_slice(
     weight,  # epsilon: f = g + weight * h
     kind,  # heuristic code
     g,
+    came,  # uint8 per padded cell: the move that last improved its g (written here)
     hk,
     hid,
     state,
@@ -142,6 +142,7 @@ def grid_search_slice(
             g_old = g[nxt]
             if g_old == 0.0 or g_new < g_old:
                 g[nxt] = g_new
+                came[nxt] = k
                 key = g_new
                 if use_h:
                     key += h_weight * grid_heuristic(kind, cx + move_dx[k], cy + move_dy[k])
@@ -201,37 +202,25 @@ def graph_search_slice(
 
 
 @njit(**JIT)
-def trace_grid_path(
-    cells, cost_per_unit, offsets, lengths, side_a, side_b, diagonal_rule, g, start, goal, out
-):
-    """Write a cheapest path goal -> start into ``out`` from the g values of a finished
-    search; ``cells`` is the untouched padded array. Returns the path length."""
-    n = 0
+def trace_came(came, offsets, padded_width, start, goal):
+    """The ``(n, 2)`` array of ``[x, y]`` map cells start -> goal of a finished grid
+    search: each cell's predecessor is ``cell - offsets[came[cell]]``. Every link was
+    written with its cell's final g (a cell is improved only while open, and its
+    predecessor was closed then), so the path's cost is ``g[goal]``."""
+    n = 1
     cell = goal
-    out[n] = cell
-    n += 1
-    moves = offsets.shape[0]
     while cell != start:
-        step_cost = 1.0 + cells[cell] * cost_per_unit
-        found = -1
-        for k in range(moves):
-            prev = cell - offsets[k]
-            g_prev = g[prev]
-            if cells[prev] == BLOCKED or not (g_prev < g[cell]):
-                continue
-            if g_prev == 0.0 and prev != start:
-                continue  # never reached
-            if not move_allowed(cells, prev, k, side_a, side_b, diagonal_rule):
-                continue
-            if g_prev + lengths[k] * step_cost == g[cell]:
-                found = prev
-                break
-        if found < 0:
-            return -1  # cannot happen after a finished search; guards the loop
-        cell = found
-        out[n] = cell
+        cell -= offsets[came[cell]]
         n += 1
-    return n
+    out = np.empty((n, 2), dtype=np.int64)
+    cell = goal
+    for i in range(n - 1, -1, -1):
+        y = cell // padded_width
+        out[i, 0] = cell - y * padded_width - 1
+        out[i, 1] = y - 1
+        if i > 0:
+            cell -= offsets[came[cell]]
+    return out
 
 
 @njit(**JIT)

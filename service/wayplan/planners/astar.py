@@ -23,7 +23,7 @@ from wayplan.kernels.search import (
     grid_search_slice,
     search_buffers,
     search_start,
-    trace_grid_path,
+    trace_came,
     trace_parents,
 )
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
@@ -86,7 +86,7 @@ def _search_grid(
     termination: Termination,
 ) -> PlannerOutput:
     grid = PaddedGrid.build(problem, options)
-    work = grid.cells.copy()  # the search marks CLOSED cells in its own copy
+    work, came = _grid_search_arrays(grid)
     g, hk, hid, state = search_buffers(grid.size, grid.size + 8, g_unset=0.0)
     (sx, sy), (gx, gy) = problem.start, problem.goal
     search_start(grid.start, weight * grid_heuristic(kind, sx - gx, sy - gy), g, hk, hid, state)
@@ -107,6 +107,7 @@ def _search_grid(
             weight,
             kind,
             g,
+            came,
             hk,
             hid,
             state,
@@ -114,29 +115,18 @@ def _search_grid(
         )
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
-    return _grid_output(grid, g, int(state[1]))
+    return _grid_output(grid, g, came, int(state[1]))
 
 
-def _grid_output(grid: PaddedGrid, g: np.ndarray, expanded: int) -> PlannerOutput:
-    chain = np.empty(grid.size, dtype=np.int64)
-    n = trace_grid_path(
-        grid.cells,
-        grid.cost_per_unit,
-        grid.offsets,
-        grid.lengths,
-        grid.side_a,
-        grid.side_b,
-        grid.diagonal_rule,
-        g,
-        grid.start,
-        grid.goal,
-        chain,
-    )
-    if n < 0:
-        raise RuntimeError("path reconstruction failed after a successful search")
-    return PlannerOutput(
-        expanded=expanded, cells=grid.to_cells(chain[:n], reverse=True), cost=float(g[grid.goal])
-    )
+def _grid_search_arrays(grid: PaddedGrid) -> tuple[np.ndarray, np.ndarray]:
+    """The search's own copy of the cells (it marks expanded ones CLOSED) and its
+    ``came`` array (only reached cells' entries are ever read, so it starts empty)."""
+    return grid.cells.copy(), np.empty(grid.size, dtype=np.uint8)
+
+
+def _grid_output(grid: PaddedGrid, g: np.ndarray, came: np.ndarray, expanded: int) -> PlannerOutput:
+    cells = trace_came(came, grid.offsets, grid.width, grid.start, grid.goal)
+    return PlannerOutput(expanded=expanded, cells=cells, cost=float(g[grid.goal]))
 
 
 def _bucket_dijkstra_grid(
@@ -148,7 +138,7 @@ def _bucket_dijkstra_grid(
     if ring is None:
         return _search_grid(problem, options, 0.0, kc.H_ZERO, termination)
     grid = PaddedGrid.build(problem, options)
-    work = grid.cells.copy()
+    work, came = _grid_search_arrays(grid)
     g = np.zeros(grid.size)
     queue_cell, heads, tails, state = bucket_buffers(ring, *problem.traversable.shape)
     bucket_start(grid.start, queue_cell, tails, state)
@@ -164,6 +154,7 @@ def _bucket_dijkstra_grid(
             grid.diagonal_rule,
             grid.goal,
             g,
+            came,
             queue_cell,
             heads,
             tails,
@@ -188,7 +179,7 @@ def _bucket_dijkstra_grid(
             raise
         output.expanded += spent
         return output
-    return _grid_output(grid, g, int(state[2]))
+    return _grid_output(grid, g, came, int(state[2]))
 
 
 class _BucketOverflow(Exception):
