@@ -341,7 +341,10 @@ def test_slow_client_does_not_delay_others(
             began = time.monotonic()
             assert result_of(replies(session, "wayplan/plan", DEMO_PLAN))["status"] == "SUCCEEDED"
             latencies.append(time.monotonic() - began)
-        assert first < 5.0 and max(latencies) < 0.25, (first, latencies)
+        # A worker stuck on the slow client costs 5 s (Zenoh's block/wait_before_close);
+        # 1 s tells that apart from normal latency even on a loaded 2-core CI machine.
+        assert first < 5.0, first
+        assert max(latencies) < 1.0, latencies
     finally:
         # Read now, so the slow session's receive thread is free to close; each get
         # ends by its timeout at the latest.
