@@ -88,6 +88,14 @@ class PayloadTooLarge(RequestError):
     code = ErrorCode.PAYLOAD_TOO_LARGE
     http_status = 413
 
+    @classmethod
+    def over(cls, size: int, limit: int, what: str = "request body") -> PayloadTooLarge:
+        """``what`` (at least ``size`` bytes) is over the ``max_body_bytes`` limit."""
+        return cls(
+            f"the {what} exceeds the limit of {limit} bytes",
+            {"max_body_bytes": limit, "received_at_least": size},
+        )
+
 
 class Busy(RequestError):
     code = ErrorCode.BUSY

@@ -242,8 +242,8 @@ def test_trace_reproduces_the_cost(diagonal: int) -> None:
 
 def check_trace(p: Padded, cost: np.ndarray, came, goal: tuple[int, int], optimum: float) -> None:
     """The path ``trace_came`` walks back is legal under the rule and costs the optimum."""
-    cells = trace_came(came, p.offsets, p.pw, p.index(0, 0), p.index(*goal))
-    path = [tuple(c) for c in cells.tolist()]
+    chain = trace_came(came, p.offsets, p.index(0, 0), p.index(*goal))
+    path = [p.cell(int(i)) for i in chain[::-1]]
     assert path[0] == (0, 0) and path[-1] == goal
     assert not naive.path_problems(path, p.traversable, (0, 0), goal, diagonal=p.rule)
     assert naive.path_cost(path, cost, p.cost_scale) == pytest.approx(optimum, rel=1e-12)

@@ -8,8 +8,8 @@ per-node ``closed`` array and ``g`` starting at infinity.
 
 A grid search records, per reached cell, the direction it was reached from (one
 byte in ``came``, written with its g); ``trace_came`` walks those back from the goal.
-A byte per improvement is cheaper than an 8-byte parent index, and the walk back
-is a plain chain (a 63k-cell maze path in ~0.1 ms).
+A byte per improvement is cheaper than an 8-byte parent index, and the walk back is
+a plain chain instead of re-deriving each predecessor from g.
 
 Heap keys are ``g + weight * (1 + TIE_BREAK) * h``: among equal f the node nearer the
 goal (larger g) comes first, which on open maps sends A* straight at the goal. It
@@ -202,25 +202,23 @@ def graph_search_slice(
 
 
 @njit(**JIT)
-def trace_came(came, offsets, padded_width, start, goal):
-    """The ``(n, 2)`` array of ``[x, y]`` map cells start -> goal of a finished grid
-    search: each cell's predecessor is ``cell - offsets[came[cell]]``. Every link was
-    written with its cell's final g (a cell is improved only while open, and its
-    predecessor was closed then), so the path's cost is ``g[goal]``."""
+def trace_came(came, offsets, start, goal):
+    """The padded indices goal -> start of a finished grid search's path: each cell's
+    predecessor is ``cell - offsets[came[cell]]``. Every link was written with its
+    cell's final g (a cell is improved only while open, and its predecessor was
+    closed then), so the path's cost is ``g[goal]``."""
     n = 1
     cell = goal
     while cell != start:
         cell -= offsets[came[cell]]
         n += 1
-    out = np.empty((n, 2), dtype=np.int64)
+    chain = np.empty(n, dtype=np.int64)
     cell = goal
-    for i in range(n - 1, -1, -1):
-        y = cell // padded_width
-        out[i, 0] = cell - y * padded_width - 1
-        out[i, 1] = y - 1
-        if i > 0:
+    for i in range(n):
+        chain[i] = cell
+        if i + 1 < n:
             cell -= offsets[came[cell]]
-    return out
+    return chain
 
 
 @njit(**JIT)

@@ -125,7 +125,8 @@ def _grid_search_arrays(grid: PaddedGrid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _grid_output(grid: PaddedGrid, g: np.ndarray, came: np.ndarray, expanded: int) -> PlannerOutput:
-    cells = trace_came(came, grid.offsets, grid.width, grid.start, grid.goal)
+    chain = trace_came(came, grid.offsets, grid.start, grid.goal)
+    cells = grid.to_cells(chain, reverse=True)
     return PlannerOutput(expanded=expanded, cells=cells, cost=float(g[grid.goal]))
 
 

@@ -141,7 +141,7 @@ class BodyLimitMiddleware:
         limit = self.max_bytes
         declared = headers.get("content-length", "")
         if declared.isdigit() and int(declared) > limit:
-            raise _too_large(int(declared), limit)
+            raise PayloadTooLarge.over(int(declared), limit)
         chunks, size = [], 0
         while True:
             message = await receive()
@@ -150,7 +150,7 @@ class BodyLimitMiddleware:
             chunk = message.get("body", b"")
             size += len(chunk)
             if size > limit:
-                raise _too_large(size, limit)
+                raise PayloadTooLarge.over(size, limit)
             chunks.append(chunk)
             if not message.get("more_body", False):
                 break
@@ -168,13 +168,6 @@ class BodyLimitMiddleware:
         return await anyio.to_thread.run_sync(gunzip, raw, limit)
 
 
-def _too_large(size: int, limit: int, what: str = "request body") -> PayloadTooLarge:
-    return PayloadTooLarge(
-        f"the {what} exceeds the limit of {limit} bytes",
-        {"max_body_bytes": limit, "received_at_least": size},
-    )
-
-
 def gunzip(raw: bytes, limit: int) -> bytes:
     """Decompress a gzip body (one or more members), stopping as soon as the output
     would pass ``limit`` bytes, so a zip bomb costs at most ``limit`` bytes of memory."""
@@ -187,7 +180,7 @@ def gunzip(raw: bytes, limit: int) -> bytes:
         except zlib.error as exc:
             raise InvalidRequest(f"the body is not valid gzip ({exc})") from None
         if len(out) > limit:
-            raise _too_large(len(out), limit, "decompressed request body")
+            raise PayloadTooLarge.over(len(out), limit, "decompressed request body")
         if not inflater.eof:
             raise InvalidRequest("the gzip body is truncated")
         data = inflater.unused_data

@@ -8,6 +8,7 @@ import threading
 import zenoh
 
 from wayplan.engine import Engine
+from wayplan.logs import configure_logging
 from wayplan.settings import WayplanSettings
 from wayplan.transports.zenoh.transport import ZenohTransport
 from wayplan.workers import WorkerPool
@@ -15,8 +16,6 @@ from wayplan.workers import WorkerPool
 
 def run_zenoh_service(settings: WayplanSettings) -> None:
     """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
-    from wayplan.logs import configure_logging
-
     configure_logging(settings)
     zenoh.try_init_log_from_env()
     stop = threading.Event()

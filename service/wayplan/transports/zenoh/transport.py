@@ -176,10 +176,7 @@ class ZenohTransport:
     def _check_size(self, size: int) -> None:
         limit = self.settings.max_body_bytes
         if size > limit:
-            raise PayloadTooLarge(
-                f"the payload exceeds the limit of {limit} bytes",
-                {"max_body_bytes": limit, "received_at_least": size},
-            )
+            raise PayloadTooLarge.over(size, limit, "payload")
 
     # -------------------------------------------------------------- queries
 
