@@ -30,16 +30,19 @@ from wayplan.errors import (
     ReplyTooLarge,
     StartOutsideMap,
 )
+from wayplan.follower import LIMIT_NAMES, FollowerParams, rollout_on_grid
 from wayplan.graph import Graph
 from wayplan.grid import Grid, clamp_cell
 from wayplan.kernels.poses import cell_centres, finish_poses
 from wayplan.kinematics import Limits, limit_command
 from wayplan.kinematics import Twist as Velocity2D
 from wayplan.models import (
+    MAX_COMMAND_TICKS,
     AvoiderInfo,
     BuiltinMap,
     BuiltinMapInfo,
     CellPoint,
+    CommandSequence,
     DistanceField,
     KernelState,
     MapSpec,
@@ -52,6 +55,7 @@ from wayplan.models import (
     Point,
     StepRequest,
     StepResult,
+    TimedPose,
     Twist,
     ValidatePathRequest,
     ValidatePathResult,
@@ -172,6 +176,8 @@ class Engine:
             current[0],
             current[1],
             request.dt,
+            path=_step_path(request),
+            min_linear_speed=robot.min_linear_speed,
         )
         out = spec.step(step_input, options, memory)
         command = limit_command(
@@ -251,6 +257,8 @@ class Engine:
                 raise InvalidRequest(
                     "smoothing and max_segment_m apply to grid maps", {"loc": ["smoothing"]}
                 )
+            if kind == "graph" and request.commands is not None:
+                raise InvalidRequest("commands apply to grid maps", {"loc": ["commands"]})
             problem = (
                 self._graph_problem(world, request)
                 if isinstance(world, Graph)
@@ -265,6 +273,10 @@ class Engine:
             self._fill_path(result, problem, output, request)
             # An outcome that still has a path (LOCAL_MINIMUM: the partial path).
             result.status, result.message = output.status, output.message
+            if request.commands is not None and result.status is PlanStatus.SUCCEEDED:
+                assert isinstance(problem, GridProblem)
+                termination.check("simulating the path follower")
+                self._fill_commands(result, problem, request)
         except PlanningFailure as failure:
             result.status = failure.status
             result.message = failure.message
@@ -357,11 +369,60 @@ class Engine:
         field = None
         if isinstance(problem, GridProblem) and output.field is not None:
             field = downsample_field(output.field, request.field_size)
-        bound = replies.size_bound(result, field_samples=0 if field is None else field[0].size)
-        if bound > self.settings.max_reply_bytes:
-            raise ReplyTooLarge.over(bound, self.settings.max_reply_bytes)
+        self._check_reply_size(result, 0 if field is None else field[0].size)
         if field is not None:
             result.field = DistanceField.from_array(*field)
+
+    def _check_reply_size(self, result: PlanResult, field_samples: int = 0) -> None:
+        bound = replies.size_bound(result, field_samples=field_samples)
+        if bound > self.settings.max_reply_bytes:
+            raise ReplyTooLarge.over(bound, self.settings.max_reply_bytes)
+
+    def _fill_commands(
+        self, result: PlanResult, problem: GridProblem, request: PlanRequest
+    ) -> None:
+        """The commands that drive the path: the follower simulated on the plan's grid.
+        A predicted collision, or no arrival in time, becomes the result's status."""
+        spec = request.commands
+        assert spec is not None
+        run = rollout_on_grid(
+            problem,
+            result.path.poses_array,
+            FollowerParams.of(
+                spec.model_dump(include=set(LIMIT_NAMES)), spec.follower, request.robot.radius
+            ),
+            rate_hz=spec.rate_hz,
+            max_duration_s=spec.max_duration_s,
+            start_yaw=problem.start_yaw,
+            goal_yaw=problem.goal_yaw,
+            max_ticks=MAX_COMMAND_TICKS,
+        )
+        collision = run.collision
+        result.commands = CommandSequence.from_arrays(
+            run.commands,
+            run.trajectory,
+            rate_hz=spec.rate_hz,
+            outcome=run.outcome,
+            duration_s=run.duration_s,
+            length_m=run.length_m,
+            collision=None
+            if collision is None
+            else TimedPose(t=collision[0], x=collision[1], y=collision[2], yaw=collision[3]),
+            compute_time_ms=run.compute_time_ms,
+        )
+        if collision is not None:
+            result.status = PlanStatus.COLLISION_PREDICTED
+            result.message = (
+                f"the robot following the path would collide {collision[0]:.2f} s after the "
+                f"start, at ({collision[1]:.3f}, {collision[2]:.3f})"
+            )
+        elif run.outcome == "OUT_OF_TIME":
+            result.status = PlanStatus.GOAL_NOT_REACHED
+            result.message = (
+                f"the robot following the path did not reach the goal within "
+                f"{run.duration_s:.1f} s (max_duration_s)"
+            )
+        self._check_reply_size(result)
 
     def _fill_graph_path(
         self, result: PlanResult, problem: GraphProblem, output: PlannerOutput, request: PlanRequest
@@ -528,6 +589,16 @@ class Engine:
 
 def _warm_inflation() -> None:
     maps.inflate(Grid(np.full((2, 2), 254, dtype=np.uint8)), 2.0)
+
+
+def _step_path(request: StepRequest) -> np.ndarray | None:
+    """A step's path as an ``(n, 3)`` array, from poses or a plan's path object."""
+    path = request.path
+    if path is None:
+        return None
+    if isinstance(path, PathModel):
+        return path.poses_array
+    return np.array([(p.x, p.y, p.yaw) for p in path], dtype=np.float64).reshape(-1, 3)
 
 
 def _endpoint(point: Point, which: str) -> Endpoint:

@@ -30,6 +30,10 @@ class PlanStatus(StrEnum):
     # A local planner (potential field) stopped in a basin: the result still carries the
     # partial path from the start to where it stopped (``PlannerOutput.status``).
     LOCAL_MINIMUM = "LOCAL_MINIMUM"
+    # The path was found, but the robot following it (the plan's ``commands``) would
+    # hit something, or not arrive within ``max_duration_s``: the result carries both.
+    COLLISION_PREDICTED = "COLLISION_PREDICTED"
+    GOAL_NOT_REACHED = "GOAL_NOT_REACHED"
 
 
 class StepStatus(StrEnum):

@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from wayplan.kernels.follow import limit_velocity
+
 
 @dataclass(frozen=True, slots=True)
 class Limits:
@@ -43,25 +45,24 @@ class Twist:
     angular: float = 0.0  # ω, rad/s counter-clockwise
 
 
-def _clamp(value: float, low: float, high: float) -> float:
-    return min(max(value, low), high)
-
-
 def limit_command(command: Twist, current: Twist, limits: Limits, dt: float) -> Twist:
     """The velocity the robot reaches from ``current`` when it is commanded ``command``
-    for ``dt``: within the speed limits, and changed by at most accel × dt."""
+    for ``dt``: within the speed limits, and changed by at most accel × dt (the rule of
+    ``kernels.follow.limit_velocity``, which the path follower's rollout applies too)."""
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive finite number, got {dt}")
     if not (math.isfinite(command.linear) and math.isfinite(command.angular)):
         raise ValueError("command must be finite")
-    v = _clamp(command.linear, limits.reverse_limit, limits.max_linear_speed)
-    w = _clamp(command.angular, -limits.max_angular_speed, limits.max_angular_speed)
-    dv = limits.max_linear_accel * dt
-    dw = limits.max_angular_accel * dt
-    v = _clamp(v, current.linear - dv, current.linear + dv)
-    w = _clamp(w, current.angular - dw, current.angular + dw)
-    # The current velocity may itself be out of limits (a state from elsewhere): the
-    # speed limits win, since they are what the robot can do at all.
-    v = _clamp(v, limits.reverse_limit, limits.max_linear_speed)
-    w = _clamp(w, -limits.max_angular_speed, limits.max_angular_speed)
+    v, w = limit_velocity(
+        float(command.linear),
+        float(command.angular),
+        float(current.linear),
+        float(current.angular),
+        limits.reverse_limit,
+        limits.max_linear_speed,
+        limits.max_angular_speed,
+        limits.max_linear_accel,
+        limits.max_angular_accel,
+        float(dt),
+    )
     return Twist(v, w)

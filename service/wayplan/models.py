@@ -24,6 +24,7 @@ from typing_extensions import TypedDict
 
 from wayplan import wire
 from wayplan.errors import ErrorCode, PlanStatus, StepStatus
+from wayplan.options import Options
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 NodeId = int | str
@@ -412,6 +413,112 @@ def _footprint_problem(polygon: np.ndarray) -> str | None:
     return None
 
 
+# ------------------------------------------------------------- robot motion
+
+# A plan's commands run at most this long (simulated), whatever the request asks.
+MAX_COMMAND_DURATION_S = 1800.0
+MAX_COMMAND_RATE_HZ = 50.0
+MAX_COMMAND_TICKS = int(MAX_COMMAND_DURATION_S * MAX_COMMAND_RATE_HZ)
+
+
+class VelocityLimits(_Model):
+    """A differential-drive robot's velocity limits (REP-103, SI): forward only."""
+
+    max_linear_speed: float = Field(0.5, gt=0, le=100, allow_inf_nan=False, description="m/s")
+    min_linear_speed: float = Field(
+        0.1,
+        ge=0,
+        le=100,
+        allow_inf_nan=False,
+        description="m/s: the path follower drives no slower than this while it is not "
+        "stopping or turning in place (Nav2 RPP's regulated_linear_scaling_min_speed)",
+    )
+    max_angular_speed: float = Field(1.5, gt=0, le=100, allow_inf_nan=False, description="rad/s")
+    max_linear_accel: float = Field(1.0, gt=0, le=1000, allow_inf_nan=False, description="m/s²")
+    max_angular_accel: float = Field(3.0, gt=0, le=1000, allow_inf_nan=False, description="rad/s²")
+
+    @model_validator(mode="after")
+    def _min_below_max(self) -> VelocityLimits:
+        if self.min_linear_speed > self.max_linear_speed:
+            raise ValueError(
+                f"min_linear_speed {self.min_linear_speed:g} exceeds max_linear_speed "
+                f"{self.max_linear_speed:g}"
+            )
+        return self
+
+
+class FollowerOptions(Options):
+    """The path follower's parameters (Regulated Pure Pursuit; names after Nav2's)."""
+
+    lookahead_time_s: float = Field(
+        1.5, gt=0, le=60, description="s: the lookahead distance is |v| times this, clamped"
+    )
+    min_lookahead_m: float = Field(0.3, gt=0, le=100, description="m")
+    max_lookahead_m: float = Field(0.9, gt=0, le=100, description="m")
+    min_turning_radius_m: float = Field(
+        0.9, ge=0, le=1000, description="m: on a tighter arc the speed is scaled by r / this"
+    )
+    slowdown_distance_m: float = Field(
+        0.5,
+        ge=0,
+        le=10,
+        description="m of clearance (robot edge to obstacle) below which the speed is "
+        "scaled by clearance / this; 0: no slowing near obstacles",
+    )
+    approach_distance_m: float = Field(
+        0.6, gt=0, le=100, description="m of path left where the approach to the goal slows"
+    )
+    min_approach_speed: float = Field(0.05, gt=0, le=10, description="m/s near the goal")
+    rotate_to_heading_angle: float = Field(
+        0.785, gt=0, le=math.pi, description="rad: a larger heading error turns in place"
+    )
+    xy_goal_tolerance: float = Field(0.1, gt=0, le=100, description="m")
+    yaw_goal_tolerance: float = Field(
+        0.25, gt=0, le=math.pi, description="rad (when the goal has a yaw)"
+    )
+
+    @model_validator(mode="after")
+    def _lookahead_range(self) -> FollowerOptions:
+        if self.min_lookahead_m > self.max_lookahead_m:
+            raise ValueError(
+                f"min_lookahead_m {self.min_lookahead_m:g} exceeds max_lookahead_m "
+                f"{self.max_lookahead_m:g}"
+            )
+        return self
+
+
+class CommandsRequest(VelocityLimits):
+    """Ask a plan for the velocity commands that drive it: the robot (``robot.radius``
+    and these limits) follows the planned path in simulation at ``rate_hz``, and the
+    result carries the timed commands and the predicted, collision-checked trajectory."""
+
+    rate_hz: float = Field(
+        20.0, ge=1, le=MAX_COMMAND_RATE_HZ, allow_inf_nan=False, description="control rate"
+    )
+    follower: FollowerOptions = FollowerOptions()
+    max_duration_s: float | None = Field(
+        None,
+        gt=0,
+        le=MAX_COMMAND_DURATION_S,
+        allow_inf_nan=False,
+        description="s of simulated driving; default: 3 x the path's length at "
+        "max_linear_speed + 30 s",
+    )
+    realtime: bool = Field(
+        False,
+        description="streams (HTTP /v1/plan/stream, Zenoh robot channel): send each "
+        "command at its time, at rate_hz; false: as fast as possible",
+    )
+    heartbeat_timeout_s: float | None = Field(
+        1.0,
+        gt=0,
+        le=60,
+        allow_inf_nan=False,
+        description="Zenoh robot streams: with no message on wayplan/robot/<id>/heartbeat "
+        "for this long, the stream stops and publishes a zero command; null: no watchdog",
+    )
+
+
 class PlanRequest(_Model):
     """Plan a path from ``start`` to ``goal`` on ``map`` with ``planner``."""
 
@@ -467,6 +574,9 @@ class PlanRequest(_Model):
         None,
         description="[w, h]: a returned field is shrunk by a whole factor to fit "
         "(each sample the mean of its block's reachable cells)",
+    )
+    commands: CommandsRequest | None = Field(
+        None, description="also return the velocity commands that drive the path (grids)"
     )
 
     @model_validator(mode="after")
@@ -799,6 +909,104 @@ class PlanAnnotations(_Model):
     reason: str | None = Field(None, description="why the planner gave up, when it did")
 
 
+class TimedTwist(_Model):
+    """A ``geometry_msgs/Twist`` to apply ``t`` seconds after the first command."""
+
+    t: float
+    linear: Vector3 = Vector3()
+    angular: Vector3 = Vector3()
+
+
+class TimedPose(_Model):
+    """A map-frame pose ``t`` seconds after the first command."""
+
+    t: float
+    x: float
+    y: float
+    yaw: float
+
+
+def _twist_item(row: np.ndarray) -> TimedTwist:
+    return TimedTwist.model_construct(
+        t=float(row[0]),
+        linear=Vector3.model_construct(x=float(row[1]), y=0.0, z=0.0),
+        angular=Vector3.model_construct(x=0.0, y=0.0, z=float(row[2])),
+    )
+
+
+def _timed_pose_item(row: np.ndarray) -> TimedPose:
+    return TimedPose.model_construct(
+        t=float(row[0]), x=float(row[1]), y=float(row[2]), yaw=float(row[3])
+    )
+
+
+class CommandSequence(_Model):
+    """The commands that drive a plan's path, from a simulated run of the path
+    follower: one per control tick, and the poses the robot is predicted to pass."""
+
+    rate_hz: float
+    outcome: Literal["REACHED", "COLLISION_PREDICTED", "OUT_OF_TIME"]
+    duration_s: float = Field(description="s from the first command to the last")
+    length_m: float = Field(description="m the robot is predicted to drive")
+    commands: list[TimedTwist] = Field(default_factory=list)
+    trajectory: list[TimedPose] = Field(
+        default_factory=list, description="the pose at each command's t, then the final one"
+    )
+    collision: TimedPose | None = Field(None, description="the first colliding pose")
+    compute_time_ms: float = 0.0
+
+    @classmethod
+    def from_arrays(
+        cls, commands: np.ndarray, trajectory: np.ndarray, **fields: Any
+    ) -> CommandSequence:
+        """From ``commands`` ``[t, v, w] x N`` and ``trajectory`` ``[t, x, y, yaw] x M``,
+        already valid (no per-row validation)."""
+        return cls.model_construct(
+            commands=wire.Rows(np.asarray(commands, dtype=np.float64).reshape(-1, 3), _twist_item),
+            trajectory=wire.Rows(
+                np.asarray(trajectory, dtype=np.float64).reshape(-1, 4), _timed_pose_item
+            ),
+            **fields,
+        )
+
+    @model_validator(mode="after")
+    def _as_arrays(self) -> CommandSequence:
+        # A parsed reply reads back as the same arrays as a built one.
+        if not isinstance(self.commands, wire.Rows):
+            rows = np.array(
+                [(c.t, c.linear.x, c.angular.z) for c in self.commands], dtype=np.float64
+            )
+            self.commands = wire.Rows(rows.reshape(-1, 3), _twist_item)
+        if not isinstance(self.trajectory, wire.Rows):
+            rows = np.array([(p.t, p.x, p.y, p.yaw) for p in self.trajectory], dtype=np.float64)
+            self.trajectory = wire.Rows(rows.reshape(-1, 4), _timed_pose_item)
+        return self
+
+    @field_serializer("commands")
+    def _commands_out(self, value: Any) -> list[dict[str, Any]]:
+        if not isinstance(value, wire.Rows):
+            return value
+        return [
+            {"t": t, "linear": {"x": v}, "angular": {"z": w}} for t, v, w in value.array.tolist()
+        ]
+
+    @field_serializer("trajectory")
+    def _trajectory_out(self, value: Any) -> list[dict[str, float]]:
+        if not isinstance(value, wire.Rows):
+            return value
+        return [{"t": t, "x": x, "y": y, "yaw": a} for t, x, y, a in value.array.tolist()]
+
+    @property
+    def commands_array(self) -> np.ndarray:
+        """``[t, linear.x, angular.z] x N``."""
+        return self.commands.array  # type: ignore[union-attr]
+
+    @property
+    def trajectory_array(self) -> np.ndarray:
+        """``[t, x, y, yaw] x M``."""
+        return self.trajectory.array  # type: ignore[union-attr]
+
+
 class PlanResult(_Model):
     status: PlanStatus
     planner: str
@@ -822,6 +1030,9 @@ class PlanResult(_Model):
     )
     field: DistanceField | None = None
     annotations: PlanAnnotations | None = None
+    commands: CommandSequence | None = Field(
+        None, description="the velocity commands that drive the path, when asked for"
+    )
     request_id: str | None = None
 
 
@@ -931,14 +1142,10 @@ class LaserScan(_Model):
     ranges: list[Range] = Field(max_length=MAX_SCAN_BEAMS)
 
 
-class StepRobot(_Model):
+class StepRobot(VelocityLimits):
     """The robot model of a step: footprint radius and velocity limits (REP-103, SI)."""
 
     radius: float = Field(0.1, ge=0, le=100, allow_inf_nan=False, description="metres")
-    max_linear_speed: float = Field(0.5, gt=0, le=100, allow_inf_nan=False, description="m/s")
-    max_angular_speed: float = Field(1.5, gt=0, le=100, allow_inf_nan=False, description="rad/s")
-    max_linear_accel: float = Field(1.0, gt=0, le=1000, allow_inf_nan=False, description="m/s²")
-    max_angular_accel: float = Field(3.0, gt=0, le=1000, allow_inf_nan=False, description="rad/s²")
 
 
 class Velocity(_Model):
@@ -956,6 +1163,10 @@ class Goal2D(_Model):
     yaw: FiniteFloat | None = None
 
 
+# A path sent with every step stays small enough to parse within a control period.
+MAX_STEP_PATH_POSES = 20_000
+
+
 class StepRequest(_Model):
     """One control period of an online avoider: pose, goal and scan in, one command out.
     ``pose`` and ``goal`` are in one frame (odom or map); ``scan`` is in the robot frame."""
@@ -964,6 +1175,11 @@ class StepRequest(_Model):
     pose: Pose2D
     goal: Goal2D
     scan: LaserScan | None = Field(None, description="no scan: nothing is in sight")
+    path: Annotated[list[Pose2D], Field(max_length=MAX_STEP_PATH_POSES)] | PathModel | None = Field(
+        None,
+        description="the path to follow (avoider 'follow'): poses, or a plan result's "
+        "path object as it came",
+    )
     robot: StepRobot = StepRobot()
     velocity: Velocity | None = Field(
         None, description="the current velocity; default: the last command, from the state"

@@ -14,7 +14,14 @@ from typing import Any
 import numpy as np
 
 from wayplan import wire
-from wayplan.models import DistanceField, NavPath, PathModel, PlanResult, planar_quaternion
+from wayplan.models import (
+    CommandSequence,
+    DistanceField,
+    NavPath,
+    PathModel,
+    PlanResult,
+    planar_quaternion,
+)
 
 # Bytes of the path object's keys and punctuation, and of a result's "path"/"field" keys.
 _FIXED = 256
@@ -86,7 +93,31 @@ def _nodes_text(nodes: Any, *, measure: bool) -> bytes | memoryview | int:
 
 
 def _head(result: PlanResult) -> bytes:
-    return result.model_dump_json(exclude={"path", "field"}).encode()
+    return result.model_dump_json(exclude={"path", "field", "commands"}).encode()
+
+
+def _commands_pieces(commands: CommandSequence | None, *, measure: bool) -> list[bytes] | int:
+    """The commands object's JSON in pieces (rows from the compiled writer), or
+    (``measure``) a bound on its length."""
+    if commands is None:
+        return 4 if measure else [b"null"]
+    head = commands.model_dump_json(exclude={"commands", "trajectory"}).encode()
+    rows, poses = commands.commands_array, commands.trajectory_array
+    if measure:
+        return (
+            _FIXED
+            + len(head)
+            + wire.json_rows_bound(rows, wire.COMMAND_ROW)
+            + wire.json_rows_bound(poses, wire.TIMED_POSE_ROW)
+        )
+    return [
+        head[:-1],
+        b',"commands":',
+        wire.json_rows(rows, wire.COMMAND_ROW),
+        b',"trajectory":',
+        wire.json_rows(poses, wire.TIMED_POSE_ROW),
+        b"}",
+    ]
 
 
 def _field_json(field: DistanceField | None) -> bytes:
@@ -99,12 +130,27 @@ def size_bound(result: PlanResult, field_samples: int = 0) -> int:
     path = _pieces(result.path, measure=True)
     assert isinstance(path, int)
     field = _FIXED + wire.b64_size(field_samples, "<f4") if field_samples else 0
-    return len(_head(result)) + path + field + _FIXED
+    commands = _commands_pieces(result.commands, measure=True)
+    assert isinstance(commands, int)
+    return len(_head(result)) + path + field + commands + _FIXED
 
 
 def encode(result: PlanResult) -> bytes:
     """``result`` as its JSON reply."""
     path = _pieces(result.path, measure=False)
     assert isinstance(path, list)
+    commands = _commands_pieces(result.commands, measure=False)
+    assert isinstance(commands, list)
     head = _head(result)
-    return b"".join([head[:-1], b',"path":', *path, b',"field":', _field_json(result.field), b"}"])
+    return b"".join(
+        [
+            head[:-1],
+            b',"path":',
+            *path,
+            b',"field":',
+            _field_json(result.field),
+            b',"commands":',
+            *commands,
+            b"}",
+        ]
+    )

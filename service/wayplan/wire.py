@@ -87,6 +87,11 @@ class RowTemplate:
 
 POSE_ROW = RowTemplate(('{"x":', ',"y":', ',"yaw":', "}"), (POSE_DECIMALS,) * 3)
 CELL_ROW = RowTemplate(("[", ",", "]"), (0, 0))
+# A plan's commands: [t, linear.x, angular.z] as TimedTwist, and its trajectory.
+COMMAND_ROW = RowTemplate(
+    ('{"t":', ',"linear":{"x":', '},"angular":{"z":', "}}"), (POSE_DECIMALS,) * 3
+)
+TIMED_POSE_ROW = RowTemplate(('{"t":', ',"x":', ',"y":', ',"yaw":', "}"), (POSE_DECIMALS,) * 4)
 # A bare integer per row: ``[3,7,...]`` (a graph path's node ids).
 ID_ROW = RowTemplate(("", ""), (0,))
 # geometry_msgs/PoseStamped without its own header (nav_msgs/Path's header covers it);

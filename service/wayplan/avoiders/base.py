@@ -53,6 +53,8 @@ class StepInput:
     linear: float  # current velocity
     angular: float
     dt: float
+    path: np.ndarray | None = None  # (n, 3) [x, y, yaw] to follow, when the request has one
+    min_linear_speed: float = 0.0  # m/s, the follower's forward floor while driving
 
     def goal_in_robot_frame(self) -> tuple[float, float]:
         dx, dy = self.goal_x - self.x, self.goal_y - self.y
