@@ -36,6 +36,15 @@ class PlanStatus(StrEnum):
     GOAL_NOT_REACHED = "GOAL_NOT_REACHED"
 
 
+class StreamStop(StrEnum):
+    """Why a command stream ended before its last command (the final status then
+    carries this instead of the plan's status)."""
+
+    SUPERSEDED = "SUPERSEDED"  # a newer request for the same robot took over
+    STOPPED = "STOPPED"  # a message on the robot's stop key
+    HEARTBEAT_LOST = "HEARTBEAT_LOST"  # the robot went silent for heartbeat_timeout_s
+
+
 class StepStatus(StrEnum):
     """Outcome of one online-avoider step: where the robot stands after this command."""
 

@@ -1007,6 +1007,20 @@ class CommandSequence(_Model):
         return self.trajectory.array  # type: ignore[union-attr]
 
 
+class StreamDone(_Model):
+    """The last event of a plan stream (HTTP ``done``) once the path and every command
+    are sent, or the stream was cut short (``status``: a ``StreamStop``)."""
+
+    status: str = Field(
+        description="the plan's status (SUCCEEDED, COLLISION_PREDICTED, ...), or why the "
+        "stream stopped early: SUPERSEDED, STOPPED, HEARTBEAT_LOST"
+    )
+    commands_sent: int = 0
+    duration_s: float = Field(0.0, description="s from the first command sent to the last")
+    message: str = ""
+    request_id: str | None = None
+
+
 class PlanResult(_Model):
     status: PlanStatus
     planner: str

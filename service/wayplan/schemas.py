@@ -33,6 +33,9 @@ MODELS: dict[str, tuple[type[BaseModel], Mode]] = {
     "ErrorReply": (models.ErrorReply, "serialization"),
     "HealthReply": (models.HealthReply, "serialization"),
     "ReadinessReply": (models.ReadinessReply, "serialization"),
+    # Plan streams (HTTP /v1/plan/stream events, Zenoh robot command streams)
+    "TimedTwist": (models.TimedTwist, "serialization"),
+    "StreamDone": (models.StreamDone, "serialization"),
     # Zenoh-only replies: the streamed plan replies and the robot-channel status
     "Accepted": (zenoh_protocol.Accepted, "serialization"),
     "Progress": (zenoh_protocol.Progress, "serialization"),
