@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 from wayplan.settings import WayplanSettings
 from wayplan.workers import WorkerPool
@@ -28,3 +29,18 @@ def test_a_nice_of_zero_leaves_the_workers_alone() -> None:
     base = thread_nice()
     with WorkerPool(1, 0, nice=0) as pool:
         assert pool.submit(thread_nice).result(timeout=10) == base
+
+
+def test_in_flight_counts_running_and_queued_jobs_until_they_finish() -> None:
+    gate = threading.Event()
+    with WorkerPool(1, 1, nice=0) as pool:
+        assert pool.in_flight == 0
+        running, queued = pool.submit(gate.wait, 10), pool.submit(gate.wait, 10)
+        assert pool.in_flight == 2
+        gate.set()
+        assert running.result(timeout=10) and queued.result(timeout=10)
+        # The count drops in a done callback, after the result is set: wait for it.
+        deadline = time.monotonic() + 5
+        while pool.in_flight and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert pool.in_flight == 0

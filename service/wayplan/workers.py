@@ -35,6 +35,13 @@ class WorkerPool:
             initargs=(nice,) if nice > 0 else (),
         )
         self._closed = False
+        self._in_flight = 0
+        self._count_lock = threading.Lock()
+
+    @property
+    def in_flight(self) -> int:
+        """Jobs admitted and not yet finished: running, or waiting for a worker."""
+        return self._in_flight
 
     @classmethod
     def for_plans(cls, settings: WayplanSettings) -> WorkerPool:
@@ -53,13 +60,22 @@ class WorkerPool:
                 "the server is at capacity; retry shortly",
                 {"capacity": self.capacity, "retry_after_s": 1},
             )
+        self._count(+1)
         try:
             future = self._executor.submit(fn, *args, **kwargs)
         except BaseException:
-            self._slots.release()
+            self._finished()
             raise
-        future.add_done_callback(lambda _: self._slots.release())
+        future.add_done_callback(lambda _: self._finished())
         return future
+
+    def _count(self, change: int) -> None:
+        with self._count_lock:
+            self._in_flight += change
+
+    def _finished(self) -> None:
+        self._count(-1)
+        self._slots.release()
 
     def shutdown(self, *, wait: bool = True) -> None:
         self._closed = True
