@@ -1103,6 +1103,21 @@ class VersionReply(_Model):
     kernels: list[KernelState]
 
 
+class ServiceStatus(_Model):
+    """``GET /v1/status``: the work in flight in this process right now."""
+
+    plans_in_flight: int = Field(
+        description="plans admitted to the plan worker pool (running or waiting for a "
+        "worker), from every transport"
+    )
+    plan_capacity: int = Field(description="plan workers + queue slots; beyond it, BUSY")
+    steps_in_flight: int = Field(description="steps admitted to the step worker pool")
+    streams_open: int = Field(
+        description="HTTP plan streams open: planning, or pacing commands (which holds no "
+        "plan worker)"
+    )
+
+
 class ErrorItem(BaseModel):
     """One reason a request cannot run. Extra keys are facts about it (``valid``: the
     valid names; ``max_cells``, ``retry_after_s``, ...)."""

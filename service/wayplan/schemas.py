@@ -33,12 +33,14 @@ MODELS: dict[str, tuple[type[BaseModel], Mode]] = {
     "ErrorReply": (models.ErrorReply, "serialization"),
     "HealthReply": (models.HealthReply, "serialization"),
     "ReadinessReply": (models.ReadinessReply, "serialization"),
+    "ServiceStatus": (models.ServiceStatus, "serialization"),
     # Plan streams (HTTP /v1/plan/stream events, Zenoh robot command streams)
     "TimedTwist": (models.TimedTwist, "serialization"),
     "StreamDone": (models.StreamDone, "serialization"),
-    # Zenoh-only replies: the streamed plan replies and the robot-channel status
+    # Streamed plan replies: Zenoh plan queries and HTTP /v1/plan/stream events
     "Accepted": (zenoh_protocol.Accepted, "serialization"),
     "Progress": (zenoh_protocol.Progress, "serialization"),
+    # Zenoh-only: the robot-channel status
     "RobotStatus": (zenoh_protocol.RobotStatus, "serialization"),
 }
 

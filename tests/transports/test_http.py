@@ -81,6 +81,7 @@ def test_openapi_is_valid_and_documents_every_error(client: httpx.Client) -> Non
     }
     assert set(operations) == {
         "plan",
+        "plan_stream",
         "list_planners",
         "validate_path",
         "step",
@@ -89,6 +90,7 @@ def test_openapi_is_valid_and_documents_every_error(client: httpx.Client) -> Non
         "healthz",
         "readyz",
         "version",
+        "status",
     }
     for name, model in (
         ("plan", "PlanRequest"),

@@ -17,6 +17,7 @@ from fastapi_offline import FastAPIOffline
 from wayplan import __version__
 from wayplan.engine import Engine
 from wayplan.settings import WayplanSettings
+from wayplan.transports.http.events import OpenStreams
 from wayplan.transports.http.middleware import (
     ERROR_HANDLERS,
     BodyBudget,
@@ -69,6 +70,7 @@ def create_app(settings: WayplanSettings, *, engine: Engine | None = None) -> Fa
     app.state.settings, app.state.engine = settings, engine
     app.state.pool, app.state.step_pool = None, None
     app.state.zenoh, app.state.warm = None, threading.Event()
+    app.state.streams = OpenStreams()
     for router in ROUTERS:
         app.include_router(router)
     for exc_class, handler in ERROR_HANDLERS.items():

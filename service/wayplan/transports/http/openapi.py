@@ -9,12 +9,14 @@ from typing import Any
 from fastapi import FastAPI
 from pydantic.json_schema import models_json_schema
 
-from wayplan.models import ErrorReply, PlanRequest, ValidatePathRequest
+from wayplan.models import ErrorReply, PlanRequest, StreamDone, TimedTwist, ValidatePathRequest
 from wayplan.transports.http.middleware import REQUEST_ID
+from wayplan.transports.zenoh.protocol import Accepted, Progress
 
 _ERRORS = {
     404: "INVALID_PLANNER (the message lists the valid planners) or MAP_NOT_FOUND",
     413: "PAYLOAD_TOO_LARGE (body over the limit, raw or decompressed) or MAP_TOO_LARGE",
+    406: "INVALID_REQUEST: an Accept header that names neither stream format",
     415: "INVALID_REQUEST: a Content-Encoding other than gzip",
     422: "INVALID_REQUEST (malformed JSON, wrong fields; details.loc points at the field) "
     "or INVALID_MAP",
@@ -113,17 +115,20 @@ def json_body(model: type) -> dict[str, Any]:
 
 
 def custom_openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
-    """FastAPI's document plus the request models (the routes read raw bodies) and the
-    request-id header of every operation. ``Content-Encoding: gzip`` is described in the
-    POST operations' text rather than as a parameter: it changes how the body is sent,
-    not what it says."""
+    """FastAPI's document plus the request models (the routes read raw bodies), the
+    plan stream's event models and the request-id header of every operation.
+    ``Content-Encoding: gzip`` is described in the POST operations' text rather than as
+    a parameter: it changes how the body is sent, not what it says."""
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema:
             return app.openapi_schema
         doc = FastAPI.openapi(app)  # caches the same dict in app.openapi_schema
+        events = [
+            (model, "serialization") for model in (Accepted, Progress, TimedTwist, StreamDone)
+        ]
         _, top = models_json_schema(
-            [(PlanRequest, "validation"), (ValidatePathRequest, "validation")],
+            [(PlanRequest, "validation"), (ValidatePathRequest, "validation"), *events],
             ref_template="#/components/schemas/{model}",
         )
         schemas = doc.setdefault("components", {}).setdefault("schemas", {})

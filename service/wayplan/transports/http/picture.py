@@ -1,6 +1,7 @@
 """``POST /v1/plan`` with ``Accept: image/png``: the plan's picture instead of its JSON.
 
-Content negotiation lives here and nowhere else. The picture is the body; the result's
+Content negotiation lives here: :func:`preference` reads ``Accept`` for this and for
+the plan stream's formats (:mod:`.events`). The picture is the body; the result's
 headline numbers travel in ``X-Wayplan-*`` headers (docs/http.md lists them), so a
 caller that only wants to look at a plan needs no second request.
 """
@@ -41,11 +42,11 @@ def wants_png(accept: str | None) -> bool:
     ``*/*``). A tie, a missing header or an unparsable one keeps JSON, the default."""
     if not accept:
         return False
-    png = _preference(accept, PNG)
-    return png[0] > 0 and png > _preference(accept, JSON)
+    png = preference(accept, PNG)
+    return png[0] > 0 and png > preference(accept, JSON)
 
 
-def _preference(accept: str, media_type: str) -> tuple[float, int]:
+def preference(accept: str, media_type: str) -> tuple[float, int]:
     """(quality, specificity) of ``media_type`` under the most specific matching range."""
     kind = media_type.split("/")[0]
     best = (0.0, -1)

@@ -25,14 +25,15 @@ from wayplan.models import (
     PlanRequest,
     PlanResult,
     ReadinessReply,
+    ServiceStatus,
     StepRequest,
     StepResult,
     ValidatePathRequest,
     ValidatePathResult,
     VersionReply,
 )
-from wayplan.transports import codec
-from wayplan.transports.http import picture
+from wayplan.transports import codec, streams
+from wayplan.transports.http import events, picture
 from wayplan.transports.http.openapi import error_responses, json_body
 from wayplan.workers import WorkerPool
 
@@ -124,6 +125,39 @@ async def plan(request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep)
 
     reply = await run_job(request, pool, job)
     return reply if isinstance(reply, Response) else _json(reply)
+
+
+@plan_router.post(
+    "/plan/stream",
+    response_class=events.EventStreamResponse,
+    status_code=200,
+    openapi_extra=json_body(PlanRequest),
+    responses={200: events.OPENAPI_200, **error_responses(404, 406, 413, 415, 422, 503)},
+)
+async def plan_stream(
+    request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep
+) -> events.EventStreamResponse:
+    """Plan and stream it as it goes: Server-Sent Events (``Accept: text/event-stream``)
+    or NDJSON (``Accept: application/x-ndjson``); any other Accept is 406. The events:
+    ``accepted``, ``progress`` (at most every 100 ms), ``path`` (the PlanResult, whatever
+    its status, without ``commands.commands``), one ``command`` per control tick when
+    the request asks for ``commands`` and the plan SUCCEEDED (paced at ``rate_hz`` with
+    ``commands.realtime``), then ``done``; or ``error`` in place of what would follow.
+    A request that fails before ``accepted`` (malformed, unknown planner, bad options,
+    BUSY) gets a plain error reply instead of a stream. Closing the connection cancels
+    the search and the pacing; pacing holds no plan worker."""
+    media = events.stream_format(request.headers.get("accept"))
+    state = request.app.state
+    stream = streams.plan_events(
+        raw,
+        engine=engine,
+        pool=pool,
+        replica=state.settings.replica_id,
+        request_id=request.state.request_id,
+        cancel=threading.Event(),
+        notes=request.state.log_fields,
+    )
+    return events.EventStreamResponse(stream, media, state.streams)
 
 
 planners_router = APIRouter(prefix="/v1", tags=["planners"])
@@ -233,6 +267,19 @@ async def version(request: Request, engine: EngineDep) -> VersionReply:
     kernels = await asyncio.to_thread(engine.kernel_states)  # imports the kernel modules
     ready = request.app.state.warm.is_set()
     return VersionReply(version=__version__, kernels_ready=ready, kernels=kernels)
+
+
+@health_router.get("/v1/status", response_model=ServiceStatus, responses=error_responses())
+async def status(request: Request) -> ServiceStatus:
+    """The work in flight now: plans and steps admitted to their worker pools (from
+    every transport) and the HTTP plan streams open."""
+    state = request.app.state
+    return ServiceStatus(
+        plans_in_flight=state.pool.in_flight,
+        plan_capacity=state.pool.capacity,
+        steps_in_flight=state.step_pool.in_flight,
+        streams_open=state.streams.count,
+    )
 
 
 @health_router.get("/", include_in_schema=False)
