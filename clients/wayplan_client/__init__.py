@@ -22,6 +22,8 @@ from wayplan.models import (
     PlannerInfo,
     PlanRequest,
     PlanResult,
+    StreamDone,
+    TimedTwist,
     ValidatePathRequest,
     ValidatePathResult,
 )
@@ -53,6 +55,8 @@ __all__ = [
     "PlannerInfo",
     "Progress",
     "RobotStatus",
+    "StreamDone",
+    "TimedTwist",
     "ValidatePathRequest",
     "ValidatePathResult",
     "WayplanError",

@@ -1,15 +1,18 @@
 """HTTP clients on httpx: :class:`HttpClient` (blocking) and :class:`AsyncHttpClient`.
 
 Both speak ``docs/http.md``: ``POST /v1/plan`` (``plan_png`` asks it for the plan's
-picture with ``Accept: image/png``), ``POST /v1/validate-path``, ``POST /v1/step``,
-``GET /v1/planners``, ``GET /v1/avoiders`` and ``GET /v1/maps``. An error reply raises
-:class:`~wayplan_client.errors.WayplanError` with the service's code; a connection
-failure raises it with ``UNAVAILABLE`` and a timeout with ``TIMEOUT``.
+picture with ``Accept: image/png``), ``POST /v1/plan/stream`` (``plan_events``, read as
+NDJSON), ``POST /v1/validate-path``, ``POST /v1/step``, ``GET /v1/planners``,
+``GET /v1/avoiders`` and ``GET /v1/maps``. An error reply (or a stream's ``error``
+event) raises :class:`~wayplan_client.errors.WayplanError` with the service's code; a
+connection failure raises it with ``UNAVAILABLE`` and a timeout with ``TIMEOUT``.
 """
 
 from __future__ import annotations
 
 import gzip
+import json
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -24,9 +27,12 @@ from wayplan.models import (
     PlanResult,
     StepRequest,
     StepResult,
+    StreamDone,
+    TimedTwist,
     ValidatePathRequest,
     ValidatePathResult,
 )
+from wayplan.transports.zenoh.protocol import Accepted, Progress
 from wayplan_client import _requests
 from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
 
@@ -38,6 +44,16 @@ _MAPS = TypeAdapter(list[BuiltinMapInfo])
 _AVOIDERS = TypeAdapter(list[AvoiderInfo])
 JSON = "application/json"
 PNG = "image/png"
+NDJSON = "application/x-ndjson"
+STREAM = "/v1/plan/stream"
+StreamItem = Accepted | Progress | PlanResult | TimedTwist | StreamDone
+_STREAM_MODELS: dict[str, type[BaseModel]] = {
+    "accepted": Accepted,
+    "progress": Progress,
+    "path": PlanResult,
+    "command": TimedTwist,
+    "done": StreamDone,
+}
 # Compressing costs ~10 ms per MB of JSON; below this a body goes as it is.
 GZIP_MIN_BYTES = 256 * 1024
 
@@ -90,15 +106,36 @@ class _Calls:
         return {"method": "POST", "url": path, "content": payload, "headers": headers}
 
     @staticmethod
-    def parse(response: httpx.Response, adapter: type[BaseModel] | TypeAdapter | None) -> Any:
-        """The reply as ``adapter`` reads it; with ``adapter`` None, as a PlanPicture."""
+    def check(response: httpx.Response) -> None:
+        """Raise the error of a reply that is not a 200 (its body read)."""
         if response.status_code != 200:
             raise WayplanError.from_body(response.content, http_status=response.status_code)
+
+    @classmethod
+    def parse(cls, response: httpx.Response, adapter: type[BaseModel] | TypeAdapter | None) -> Any:
+        """The reply as ``adapter`` reads it; with ``adapter`` None, as a PlanPicture."""
+        cls.check(response)
         if adapter is None:
             return PlanPicture.from_response(response)
         if isinstance(adapter, TypeAdapter):
             return adapter.validate_json(response.content)
         return adapter.model_validate_json(response.content)
+
+
+def _event(line: str) -> StreamItem:
+    """One NDJSON line of a plan stream as its model; an ``error`` event raises."""
+    try:
+        message = json.loads(line)
+        name, data = message["event"], message["data"]
+        if name == "error":
+            raise WayplanError.from_body(json.dumps(data).encode())
+        return _STREAM_MODELS[name].model_validate(data)  # type: ignore[return-value]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise WayplanError(PROTOCOL, f"unexpected stream line {line[:200]!r}: {exc}") from None
+
+
+def _ended_early() -> WayplanError:
+    return WayplanError(PROTOCOL, "the plan stream ended before its done event")
 
 
 def _transport_error(exc: httpx.TransportError, url: str) -> WayplanError:
@@ -130,6 +167,29 @@ class HttpClient:
     def plan_png(self, request: PlanRequest | dict | None = None, /, **fields: Any) -> PlanPicture:
         """Plan and get the service's picture of the plan (grid maps), as ``plan`` takes it."""
         return self._post("/v1/plan", _requests.body(request, fields), None, accept=PNG)
+
+    def plan_events(
+        self, request: PlanRequest | dict | None = None, /, **fields: Any
+    ) -> Iterator[StreamItem]:
+        """Plan on ``POST /v1/plan/stream`` and yield its events as they come: Accepted,
+        Progress, the PlanResult (without ``commands.commands``), a TimedTwist per
+        command, then StreamDone. Closing the iterator early (or leaving its loop)
+        closes the connection, which cancels the plan and its commands on the service."""
+        args = self._calls.post_args(STREAM, _requests.body(request, fields), accept=NDJSON)
+        try:
+            with self._http.stream(**args) as response:
+                if response.status_code != 200:
+                    response.read()
+                    self._calls.check(response)
+                for line in response.iter_lines():
+                    if line:
+                        item = _event(line)
+                        yield item
+                        if isinstance(item, StreamDone):
+                            return
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        raise _ended_early()
 
     def validate_path(
         self, request: ValidatePathRequest | dict | None = None, /, **fields: Any
@@ -197,6 +257,26 @@ class AsyncHttpClient:
         self, request: PlanRequest | dict | None = None, /, **fields: Any
     ) -> PlanPicture:
         return await self._post("/v1/plan", _requests.body(request, fields), None, accept=PNG)
+
+    async def plan_events(
+        self, request: PlanRequest | dict | None = None, /, **fields: Any
+    ) -> AsyncIterator[StreamItem]:
+        """As :meth:`HttpClient.plan_events`, an async iterator (``aclose`` ends it)."""
+        args = self._calls.post_args(STREAM, _requests.body(request, fields), accept=NDJSON)
+        try:
+            async with self._http.stream(**args) as response:
+                if response.status_code != 200:
+                    await response.aread()
+                    self._calls.check(response)
+                async for line in response.aiter_lines():
+                    if line:
+                        item = _event(line)
+                        yield item
+                        if isinstance(item, StreamDone):
+                            return
+        except httpx.TransportError as exc:
+            raise _transport_error(exc, self.base_url) from exc
+        raise _ended_early()
 
     async def validate_path(
         self, request: ValidatePathRequest | dict | None = None, /, **fields: Any
