@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 import re
 import statistics
 import time
@@ -168,14 +169,18 @@ def sse_lines(response: httpx.Response) -> Iterator[tuple[str, dict[str, Any]]]:
     assert not fields, "the stream ended inside an event"
 
 
-def read(http: httpx.Client, body: dict[str, Any], parser: str) -> Events:
+def read(
+    http: httpx.Client, body: dict[str, Any], parser: str, *, request_id: str | None = None
+) -> Events:
     """Every event of one stream, parsed by ``parser``."""
+    headers = {} if request_id is None else {"x-request-id": request_id}
     if parser == "sse-httpx-sse":
-        with connect_sse(http, "POST", STREAM, json=body) as source:
+        with connect_sse(http, "POST", STREAM, json=body, headers=headers) as source:
             assert source.response.status_code == 200
             return [(event.event, event.json()) for event in source.iter_sse()]
     accept, lines = (NDJSON, ndjson_lines) if parser == "ndjson-lines" else (SSE, sse_lines)
-    with http.stream("POST", STREAM, json=body, headers={"accept": accept}) as response:
+    headers["accept"] = accept
+    with http.stream("POST", STREAM, json=body, headers=headers) as response:
         assert response.status_code == 200, response.read()
         return list(lines(response))
 
@@ -319,6 +324,42 @@ def test_disconnect_during_a_long_search_cancels_it_and_frees_the_worker(
     remaining_s = (size * size - last.expanded) / rate
     assert freed_s < remaining_s / 3, (freed_s, remaining_s)
     assert http.post("/v1/plan", json=room_plan()).json()["status"] == "SUCCEEDED"
+
+
+def logged(caplog: pytest.LogCaptureFixture, rid: str) -> dict[str, Any]:
+    """The one log line of request ``rid`` (written when the stream has ended)."""
+    lines: list[logging.LogRecord] = []
+
+    def written() -> bool:
+        lines[:] = [
+            r for r in caplog.records if getattr(r, "wayplan_fields", {}).get("request_id") == rid
+        ]
+        return bool(lines)
+
+    assert wait_for(written, 2.0) is not None
+    assert len(lines) == 1
+    return lines[0].wayplan_fields
+
+
+def test_a_stream_logs_one_line_when_it_ends(
+    http: httpx.Client, caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level(logging.INFO, logger="wayplan.http"):
+        events = read(http, room_plan(commands=COMMANDS), "ndjson-lines", request_id="whole")
+        whole = logged(caplog, "whole")
+        realtime = room_plan(commands={**COMMANDS, "realtime": True})
+        headers = {"accept": NDJSON, "x-request-id": "cut"}
+        with http.stream("POST", STREAM, json=realtime, headers=headers) as response:
+            names = (name for name, _ in ndjson_lines(response) if name != "progress")
+            assert [next(names) for _ in range(3)] == ["accepted", "path", "command"]
+        cut = logged(caplog, "cut")
+    assert whole["path"] == STREAM and whole["http_status"] == 200
+    assert whole["planner"] == "astar" and whole["status"] == "SUCCEEDED"
+    assert whole["commands_sent"] == order(events).count("C") > 0 and "stream" not in whole
+    assert whole["planning_time_ms"] >= 0
+    # Closed by the client after its first command: the plan's status, a short count.
+    assert cut["status"] == "SUCCEEDED" and cut["stream"] == "CLOSED_EARLY"
+    assert 1 <= cut["commands_sent"] < whole["commands_sent"]
 
 
 # ------------------------------------------------------------ negotiation

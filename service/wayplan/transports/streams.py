@@ -35,13 +35,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import threading
 import time
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel
@@ -111,23 +110,20 @@ def progress_reporter(
     interval_s: float = PROGRESS_INTERVAL_S,
 ) -> Callable[[int], None]:
     """The engine's ``on_progress`` hook: a :class:`Progress` to ``emit`` at most every
-    ``interval_s``; ``received`` (``time.monotonic()``) is when the request arrived."""
-    last = time.monotonic()
+    ``interval_s``; ``received`` (``time.perf_counter()``) is when the request arrived."""
+    last = time.perf_counter()
 
     def report(expanded: int) -> None:
         nonlocal last
-        now = time.monotonic()
+        now = time.perf_counter()
         if now - last < interval_s:
             return
         last = now
-        emit(
-            Progress(
-                request_id=request_id,
-                replica=replica,
-                expanded=expanded,
-                elapsed_ms=(now - received) * 1000.0,
-            )
+        elapsed_ms = round((now - received) * 1000.0, 3)
+        progress = Progress(
+            request_id=request_id, replica=replica, expanded=expanded, elapsed_ms=elapsed_ms
         )
+        emit(progress)
 
     return report
 
@@ -155,7 +151,7 @@ def without_commands(result: PlanResult) -> PlanResult:
     return result.model_copy(update={"commands": empty})
 
 
-def twist(t: float, linear: float, angular: float) -> TimedTwist:
+def _twist(t: float, linear: float, angular: float) -> TimedTwist:
     return TimedTwist.model_construct(
         t=t,
         linear=Vector3.model_construct(x=linear, y=0.0, z=0.0),
@@ -165,7 +161,8 @@ def twist(t: float, linear: float, angular: float) -> TimedTwist:
 
 async def paced(rows: np.ndarray, *, realtime: bool) -> AsyncIterator[TimedTwist]:
     """``rows`` (``[t, v, w] x N``) as TimedTwists: with ``realtime``, each when the loop
-    clock reaches ``t0 + t`` (``t0``: the first one's time), otherwise at once."""
+    clock reaches ``start + t - t0`` (``start``: when the first one went, ``t0`` its
+    ``t``), so a late one never delays the next; otherwise at once."""
     loop = asyncio.get_running_loop()
     start, t0 = loop.time(), float(rows[0, 0]) if len(rows) else 0.0
     for k, (t, linear, angular) in enumerate(rows.tolist()):
@@ -175,7 +172,13 @@ async def paced(rows: np.ndarray, *, realtime: bool) -> AsyncIterator[TimedTwist
                 await asyncio.sleep(delay)
         elif k % _YIELD_EVERY == _YIELD_EVERY - 1:
             await asyncio.sleep(0)
-        yield twist(t, linear, angular)
+        yield _twist(t, linear, angular)
+
+
+class _Planned(NamedTuple):
+    request: PlanRequest
+    result: PlanResult
+    path: StreamEvent
 
 
 _FINISHED = object()
@@ -196,9 +199,9 @@ async def plan_events(
     """The events of one plan stream (the module's docstring lists them), for a
     request as bytes (decoded on the worker) or a model. ``notes`` receives the
     facts for the caller's log line; ``received`` is when the request arrived
-    (``time.monotonic()``; default now), for the progress events' ``elapsed_ms``."""
+    (``time.perf_counter()``; default now), for the progress events' ``elapsed_ms``."""
     loop = asyncio.get_running_loop()
-    received = time.monotonic() if received is None else received
+    received = time.perf_counter() if received is None else received
     events: asyncio.Queue[Any] = asyncio.Queue()
     noted = notes if notes is not None else {}
 
@@ -207,16 +210,13 @@ async def plan_events(
         with contextlib.suppress(RuntimeError):
             loop.call_soon_threadsafe(events.put_nowait, item)
 
-    def job(cancel: threading.Event) -> tuple[PlanRequest, PlanResult, bytes]:
+    def job(cancel: threading.Event) -> _Planned:
         request = checked_plan(body, request_id)
         rid = request.request_id
         assert rid is not None
-        noted.update(request_id=rid, planner=request.planner)
-        emit(
-            StreamEvent(
-                ACCEPTED, Accepted(request_id=rid, replica=replica, planner=request.planner)
-            )
-        )
+        noted["planner"] = request.planner
+        accepted = Accepted(request_id=rid, replica=replica, planner=request.planner)
+        emit(StreamEvent(ACCEPTED, accepted))
         report = progress_reporter(
             lambda progress: emit(StreamEvent(PROGRESS, progress)),
             rid,
@@ -227,51 +227,57 @@ async def plan_events(
         result = engine.plan(request, cancel=cancel, on_progress=report, notes=noted)
         noted["planning_time_ms"] = round(result.planning_time_ms, 3)
         path = without_commands(result)
-        return request, result, codec.encode(path)  # encoded here: a long path is large
+        # Encoded here, on the worker: a long path's JSON is large.
+        return _Planned(request, result, StreamEvent(PATH, path, codec.encode(path)))
 
-    future: Future = pool.submit(job, cancel)  # Busy, at once, when the pool is full
+    future: Future[_Planned] = pool.submit(job, cancel)  # Busy at once when the pool is full
     future.add_done_callback(lambda _: emit(_FINISHED))
-    accepted = False
+    accepted, finished, sent = False, False, 0
     try:
         while (item := await events.get()) is not _FINISHED:
             accepted = accepted or item.name == ACCEPTED
             yield item
         try:
-            request, result, path_body = future.result()
+            request, result, path = future.result()
         except CancelledError:  # the pool shut down before the job ran
             raise Busy("the service stopped before the plan ran; retry shortly") from None
         noted["status"] = result.status.value
-        yield StreamEvent(PATH, without_commands(result), path_body)
+        yield path
         rows = commands_to_send(result)
-        sent, first, last = 0, math.nan, math.nan
+        first = last = 0.0
         if len(rows):
             assert request.commands is not None
-            async for command in paced(rows, realtime=request.commands.realtime):
-                last = time.monotonic()
-                first = last if sent == 0 else first
-                yield StreamEvent(COMMAND, command)
-                sent += 1
-        noted["commands_sent"] = sent
-        yield StreamEvent(
-            DONE,
-            StreamDone(
-                status=result.status.value,
-                commands_sent=sent,
-                duration_s=last - first if sent else 0.0,
-                message=result.message,
-                request_id=result.request_id,
-            ),
+            realtime = request.commands.realtime
+            async with contextlib.aclosing(paced(rows, realtime=realtime)) as ticks:
+                async for command in ticks:
+                    last = time.monotonic()
+                    first = last if sent == 0 else first
+                    yield StreamEvent(COMMAND, command)
+                    sent += 1
+        finished = True
+        done = StreamDone(
+            status=result.status.value,
+            commands_sent=sent,
+            duration_s=last - first,
+            message=result.message,
+            request_id=result.request_id,
         )
+        yield StreamEvent(DONE, done)
     except RequestError as exc:
         if not accepted:
             raise
+        finished = True
         noted.update(status=exc.code.value, error=exc.message[:200])
         yield StreamEvent(ERROR, ErrorReply.model_validate(codec.error_body(exc)))
     except Exception as exc:
         if not accepted:
             raise
+        finished = True
         log.exception("plan stream %s failed", request_id)
         noted["status"] = ErrorCode.INTERNAL.value
         yield StreamEvent(ERROR, ErrorReply.model_validate(codec.error_body(exc)))
     finally:
         cancel.set()  # a search still running stops at its next slice
+        noted["commands_sent"] = sent
+        if accepted and not finished:  # closed early: the client went away
+            noted["stream"] = "CLOSED_EARLY"

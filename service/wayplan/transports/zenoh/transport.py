@@ -32,9 +32,9 @@ from wayplan.models import (
     Twist,
     ValidatePathRequest,
 )
-from wayplan.planners import registry
 from wayplan.settings import WayplanSettings
 from wayplan.transports import codec
+from wayplan.transports.streams import checked_plan, progress_reporter
 from wayplan.transports.zenoh.config import build_config
 from wayplan.transports.zenoh.jobs import Job, JobBook, ms
 from wayplan.transports.zenoh.logs import log_line, quietly
@@ -274,12 +274,8 @@ class ZenohTransport:
     def _checked_plan(self, job: Job, body: bytes) -> PlanRequest:
         """The plan request in ``body``, with an id (its own or a new one). A malformed
         request, an unknown planner or bad options raise here, before "accepted"."""
-        request = codec.decode(PlanRequest, body)
-        if request.request_id is None:
-            request = request.model_copy(update={"request_id": uuid.uuid4().hex})
-        spec = registry.get(request.planner)
-        spec.parse_options(request.options)
-        job.fields.update(request_id=request.request_id, planner=spec.name)
+        request = checked_plan(body, uuid.uuid4().hex)
+        job.fields.update(request_id=request.request_id, planner=request.planner)
         return request
 
     def _serve_plan(self, job: Job, body: bytes) -> str:
@@ -299,23 +295,12 @@ class ZenohTransport:
         return result.status.value
 
     def _progress_reporter(self, job: Job, request_id: str) -> Callable[[int], None]:
-        last = time.monotonic()
-
-        def report(expanded: int) -> None:
-            nonlocal last
-            now = time.monotonic()
-            if now - last < self.progress_interval_s:
-                return
-            last = now
-            progress = Progress(
-                request_id=request_id,
-                replica=self.replica_id,
-                expanded=expanded,
-                elapsed_ms=ms(job.received),
-            )
+        def send(progress: Progress) -> None:
             self._reply(job, KIND_PROGRESS, codec.encode(progress))
 
-        return report
+        return progress_reporter(
+            send, request_id, self.replica_id, job.received, self.progress_interval_s
+        )
 
     def _serve_validate_path(self, job: Job, body: bytes) -> str:
         request = codec.decode(ValidatePathRequest, body)
