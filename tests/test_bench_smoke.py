@@ -4,6 +4,7 @@ timing is asserted (performance is measured in bench/, not here)."""
 
 from __future__ import annotations
 
+import asyncio
 import http.client
 import importlib
 import json
@@ -17,6 +18,7 @@ from bench.e2e_bench import EndToEnd, check_reply, long_path_rows, reply_outcome
 from bench.http_bench import post_plan
 from bench.planner_rows import MapRun, map_table
 from bench.planners import Case, make_problem, planner_call
+from bench.stream_bench import robot_streams
 from bench.tables import Column, Report, Table, render_markdown, render_text
 from bench.targets import ratio_target, targets_table
 from bench.timing import Settings
@@ -174,3 +176,9 @@ def test_the_step_group_times_real_ticks_in_process_and_over_http(engine: Engine
     (target,) = step_bench.targets([http_row], overhead)
     assert target.verdict.startswith("PASS")
     assert len(ticks.decoded[0].scan.ranges) == step_bench.BEAMS
+
+
+def test_a_few_realtime_streams_go_through_the_stream_bench() -> None:
+    with BackgroundServer(WayplanSettings(zenoh_enabled=False, workers=1)) as server:
+        intervals = asyncio.run(robot_streams(server.url, 2, 50.0, 0.3))
+    assert len(intervals) >= 4 and all(i > 0 for i in intervals)
