@@ -74,8 +74,8 @@ class WorkerPool:
             self._in_flight += change
 
     def _finished(self) -> None:
+        self._slots.release()  # first: a new job may be admitted as soon as this one is done
         self._count(-1)
-        self._slots.release()
 
     def shutdown(self, *, wait: bool = True) -> None:
         self._closed = True

@@ -141,13 +141,10 @@ def without_commands(result: PlanResult) -> PlanResult:
     sequence = result.commands
     if sequence is None:
         return result
-    rest = {name: getattr(sequence, name) for name in ("rate_hz", "outcome", "duration_s")}
-    rest.update(
-        length_m=sequence.length_m,
-        collision=sequence.collision,
-        compute_time_ms=sequence.compute_time_ms,
+    rest = sequence.model_dump(exclude={"commands", "trajectory", "collision"})
+    empty = CommandSequence.from_arrays(
+        np.empty((0, 3)), sequence.trajectory_array, collision=sequence.collision, **rest
     )
-    empty = CommandSequence.from_arrays(np.empty((0, 3)), sequence.trajectory_array, **rest)
     return result.model_copy(update={"commands": empty})
 
 
