@@ -5,11 +5,12 @@ simulated robot client drive them directly; ``drive`` runs the closed loop throu
 any transport's step."""
 
 from wayplan_sim.collision import collides
-from wayplan_sim.drive import Robot, Run, Tick, drive, step_request
+from wayplan_sim.drive import COLLIDED, Robot, Run, Tick, drive, grid_scanner, step_request
 from wayplan_sim.laser import LaserScan, ScanGeometry, blocking_cells, simulate_scan
 from wayplan_sim.unicycle import Limits, Twist, UnicycleState, limit_command, step
 
 __all__ = [
+    "COLLIDED",
     "LaserScan",
     "Limits",
     "Robot",
@@ -21,6 +22,7 @@ __all__ = [
     "blocking_cells",
     "collides",
     "drive",
+    "grid_scanner",
     "limit_command",
     "simulate_scan",
     "step",
