@@ -97,6 +97,13 @@ def _parser() -> argparse.ArgumentParser:
 
     commands.add_parser("planners", help="list planners with their options")
 
+    # Listed for --help; main() hands its arguments to wayplan_sim, which parses them.
+    commands.add_parser(
+        "sim",
+        help="a simulated robot driven by the service (wayplan sim --help)",
+        add_help=False,
+    )
+
     serve = commands.add_parser("serve", help="run the HTTP and Zenoh service")
     serve.add_argument("--host")
     serve.add_argument("--port", type=int)
@@ -125,7 +132,8 @@ def _point(args: argparse.Namespace, which: str) -> dict:
 _BUILTIN = "builtin:"
 
 
-def _map_spec(text: str) -> Any:
+def map_spec(text: str) -> Any:
+    """``--map``'s value as a wire map spec (``wayplan sim`` reads maps this way too)."""
     if text.startswith(_BUILTIN):
         return {"kind": "builtin", "name": text[len(_BUILTIN) :]}
     from wayplan.maps.files import load_map_file
@@ -143,7 +151,7 @@ def _plan(args: argparse.Namespace) -> int:
     try:
         request = PlanRequest.model_validate(
             {
-                "map": _map_spec(args.map),
+                "map": map_spec(args.map),
                 "start": _point(args, "start"),
                 "goal": _point(args, "goal"),
                 "planner": args.planner,
@@ -337,8 +345,13 @@ def _glue_negative_coordinates(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    args = _parser().parse_args(_glue_negative_coordinates(argv))
     try:
+        if argv[:1] == ["sim"]:
+            # Imported only here: plan, planners and serve never load the simulator.
+            from wayplan_sim.cli import main as sim_main
+
+            return sim_main(argv[1:])
+        args = _parser().parse_args(_glue_negative_coordinates(argv))
         if args.command == "plan":
             return _plan(args)
         if args.command == "planners":

@@ -22,6 +22,10 @@ PATH_RGB = (20, 90, 240)
 START_RGB = (0, 170, 60)
 GOAL_RGB = (220, 20, 60)
 
+# A driven trajectory and the robot's body (wayplan.render.trajectory).
+TRAJECTORY_RGB = (230, 110, 0)
+ROBOT_RGB = (120, 0, 160)
+
 # The Bug planners' layer (wayplan.render.bug).
 MLINE_RGB = (120, 120, 120)
 BOUNDARY_RGB = (255, 200, 0)
