@@ -19,40 +19,24 @@ import zenoh
 from transports.zenoh_harness import InProcessReplica, LivelinessWatch, open_peer, replica_settings
 
 from wayplan.engine import Engine
-from wayplan.grid import LETHAL, Grid, Origin
+from wayplan.grid import Grid
 from wayplan.models import StepRequest
 from wayplan.server import BackgroundServer
 from wayplan.settings import WayplanSettings
 from wayplan_client import HttpClient, ZenohClient
 from wayplan_sim import Limits, Robot, Run, UnicycleState, collides, drive
 
+from . import scenes
+
 DT = 0.1
-RESOLUTION = 0.05
-WIDTH_M, HEIGHT_M = 10.0, 6.0
-START = UnicycleState(1.0, 3.0, 0.0)
-GOAL = (9.0, 3.0)
+START = UnicycleState(*scenes.START)
+GOAL = scenes.GOAL
 ROBOT = Robot(0.2, Limits(0.5, 1.5, 1.0, 3.0, min_linear_speed=0.0))
 # The straight 8 m at full speed is 160 ticks; going around may cost half as much again.
 MAX_TICKS = 400
 EPS = 1e-9
-
-
-def _room(obstacle: str, offset: float) -> Grid:
-    """A walled 10 x 6 m room with one convex obstacle on the line from start to goal,
-    centred at (5, 3 + offset): a disc of radius 0.8 m or a 1 x 2 m box."""
-    rows, cols = round(HEIGHT_M / RESOLUTION), round(WIDTH_M / RESOLUTION)
-    ys, xs = np.mgrid[0:rows, 0:cols]
-    cx, cy = (xs + 0.5) * RESOLUTION - 5.0, (ys + 0.5) * RESOLUTION - 3.0 - offset
-    if obstacle == "disc":
-        inside = cx**2 + cy**2 <= 0.8**2
-    else:
-        inside = (np.abs(cx) <= 0.5) & (np.abs(cy) <= 1.0)
-    cost = np.where(inside, LETHAL, 0).astype(np.uint8)
-    cost[0, :] = cost[-1, :] = cost[:, 0] = cost[:, -1] = LETHAL
-    return Grid(cost, RESOLUTION, Origin())
-
-
-SCENES = [("disc", 0.0), ("box", 0.15)]
+SCENES = scenes.SCENES
+_room = scenes.room
 
 
 def _check(run: Run, grid: Grid, max_ticks: int = MAX_TICKS) -> None:
@@ -93,17 +77,10 @@ def _offline_succeeds(avoider: str, grid: Grid) -> None:
     from wayplan.models import PlanRequest
 
     planner = "bug1" if avoider == "bug1" else "bug2"
-    cost = grid.cost.astype(int).ravel()
     result = Engine(WayplanSettings(zenoh_enabled=False)).plan(
         PlanRequest.model_validate(
             {
-                "map": {
-                    "kind": "costmap",
-                    "width": grid.width,
-                    "height": grid.height,
-                    "resolution": grid.resolution,
-                    "data": cost.tolist(),
-                },
+                "map": scenes.costmap_spec(grid),
                 "start": {"x": START.x, "y": START.y},
                 "goal": {"x": GOAL[0], "y": GOAL[1]},
                 "planner": planner,
