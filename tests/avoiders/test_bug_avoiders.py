@@ -25,6 +25,7 @@ from reference.scans import (
     scene_scan,
     wall_ahead,
 )
+from reference.support import memory_of
 
 from wayplan.avoiders import registry
 from wayplan.avoiders.base import Scan, StepInput
@@ -51,12 +52,6 @@ def engine() -> Engine:
 def step(engine: Engine, **fields: Any):
     body = {"pose": {"x": 0, "y": 0, "yaw": 0}, "goal": {"x": 5, "y": 0}, "robot": ROBOT}
     return engine.step(codec.decode(StepRequest, {**body, **fields}))
-
-
-def memory_of(token: str) -> dict[str, Any]:
-    """The avoider memory inside a state token (signed, not encrypted)."""
-    payload = json.loads(base64.urlsafe_b64decode(token.split(".")[1] + "=="))
-    return payload["s"]
 
 
 def scan_input(scene: Scene, x: float, y: float, yaw: float) -> Scan:

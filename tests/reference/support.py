@@ -4,8 +4,10 @@ independent readers of the shared data files (Moving AI maps and scenarios, PGM)
 from __future__ import annotations
 
 import base64
+import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -249,3 +251,9 @@ class Nav2Map:
     def spec(self) -> dict:
         image = (self.yaml_path.parent / self.meta["image"]).read_bytes()
         return {"kind": "map_server", "yaml": self.yaml_path.read_text(), "image": b64(image)}
+
+
+def memory_of(token: str) -> dict[str, Any]:
+    """The avoider memory inside a step's state token (signed, not encrypted)."""
+    payload = json.loads(base64.urlsafe_b64decode(token.split(".")[1] + "=="))
+    return payload["s"]
