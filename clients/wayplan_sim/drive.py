@@ -74,12 +74,17 @@ class Run:
     status: str = RUNNING  # the last reply's status; RUNNING when out of ticks; COLLIDED
 
     @property
-    def poses(self) -> list[tuple[float, float, float]]:
-        """Every pose the robot took, from the start to ``final``."""
+    def states(self) -> list[UnicycleState]:
+        """Every state the robot was in, from the start to ``final``."""
         states = [tick.state for tick in self.ticks]
         if not states or states[-1] is not self.final:  # it moved after the last reply
             states.append(self.final)
-        return [(s.x, s.y, s.yaw) for s in states]
+        return states
+
+    @property
+    def poses(self) -> list[tuple[float, float, float]]:
+        """Every pose the robot took, from the start to ``final``."""
+        return [(s.x, s.y, s.yaw) for s in self.states]
 
     @property
     def length(self) -> float:

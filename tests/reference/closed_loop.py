@@ -1,5 +1,6 @@
-"""Closed-loop runs of an avoider: a unicycle integrated exactly, scanning a ``Scene``
-each control period and driving the command the avoider replied with.
+"""Closed-loop runs of an avoider on exact scans of a ``Scene``: ``wayplan_sim.drive``
+(the simulated robot's loop: an exact unicycle, the avoider's state carried, a final
+status ends it) with each scan cast on the scene's discs and walls instead of a grid.
 
 The avoider is reached through a ``Stepper``, a function from a StepRequest body to a
 StepResult body (both JSON-shaped dicts), so one run can go through the engine in
@@ -8,6 +9,7 @@ process (``engine_stepper``), over HTTP or over Zenoh.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,8 +19,12 @@ import numpy as np
 
 from reference.scans import Scene, scene_scan
 from wayplan.engine import Engine
+from wayplan.kinematics import Limits
 from wayplan.models import StepRequest
 from wayplan.transports import codec
+from wayplan_sim import Robot, UnicycleState
+from wayplan_sim import drive as sim_drive
+from wayplan_sim.unicycle import integrate
 
 Stepper = Callable[[dict[str, Any]], dict[str, Any]]
 
@@ -37,21 +43,6 @@ def engine_stepper(engine: Engine) -> Stepper:
         return engine.step(codec.decode(StepRequest, body)).model_dump(mode="json")
 
     return step
-
-
-def unicycle(
-    x: float, y: float, yaw: float, linear: float, angular: float, dt: float
-) -> tuple[float, float, float]:
-    """The pose after driving (v, ω) for dt: an exact arc (a straight line for ω = 0)."""
-    turned = yaw + angular * dt
-    if abs(angular) < 1e-12:
-        return x + linear * dt * math.cos(yaw), y + linear * dt * math.sin(yaw), turned
-    radius = linear / angular
-    return (
-        x + radius * (math.sin(turned) - math.sin(yaw)),
-        y - radius * (math.cos(turned) - math.cos(yaw)),
-        math.atan2(math.sin(turned), math.cos(turned)),
-    )
 
 
 @dataclass
@@ -89,36 +80,34 @@ def drive(
     substeps: int = 4,
 ) -> Run:
     """Step the avoider from ``start`` until a final status or ``max_steps``. The robot
-    executes each command exactly; its clearance is checked at ``substeps`` points along
-    every arc, so a body that cuts through an obstacle between two steps is seen."""
+    may reverse (within its speed limit); its clearance is checked at ``substeps``
+    points along every arc, so a body that cuts through an obstacle between two steps
+    is seen."""
     robot = robot or ROBOT
-    x, y, yaw = start
-    run = Run([start])
-    state = None
-    velocity = {"linear": 0.0, "angular": 0.0}
-    for _ in range(max_steps):
-        reply = step(
-            {
-                "avoider": avoider,
-                "pose": {"x": x, "y": y, "yaw": yaw},
-                "goal": {"x": goal[0], "y": goal[1]},
-                "scan": scene_scan(scene, x, y, yaw, range_max=range_max),
-                "robot": robot,
-                "velocity": velocity,
-                "dt": dt,
-                "options": options or {},
-                "state": state,
-            }
-        )
-        run.replies.append(reply)
-        if reply["status"] in FINAL:
-            break
-        state = reply["state"]
-        v, w = reply["command"]["linear"]["x"], reply["command"]["angular"]["z"]
-        velocity = {"linear": v, "angular": w}
+    limits = Limits(
+        robot["max_linear_speed"],
+        robot["max_angular_speed"],
+        robot["max_linear_accel"],
+        robot["max_angular_accel"],
+    )
+    run = sim_drive(
+        step,
+        None,
+        UnicycleState(*start),
+        goal,
+        Robot(robot["radius"], limits),
+        dt=dt,
+        max_ticks=max_steps,
+        avoider=avoider,
+        options=options,
+        scanner=lambda pose: scene_scan(scene, *pose, range_max=range_max),
+    )
+    out = Run(run.poses, [dict(tick.reply) for tick in run.ticks])
+    # Each arc: from one state, at the velocity the next one reached (the command).
+    for before, after in itertools.pairwise(run.states):
         for k in range(1, substeps + 1):
-            px, py, _ = unicycle(x, y, yaw, v, w, dt * k / substeps)
-            run.min_clearance = min(run.min_clearance, scene.clearance(px, py) - robot["radius"])
-        x, y, yaw = unicycle(x, y, yaw, v, w, dt)
-        run.poses.append((x, y, yaw))
-    return run
+            x, y, _ = integrate(
+                before.x, before.y, before.yaw, after.v, after.omega, dt * k / substeps
+            )
+            out.min_clearance = min(out.min_clearance, scene.clearance(x, y) - robot["radius"])
+    return out
