@@ -1,7 +1,8 @@
 """Pictures of a drive: the map, the planned path and the driven trajectory as a PNG
 (``wayplan.render`` layers), and the drive as an animated GIF.
 
-An animation has at most ``MAX_FRAMES`` frames, evenly spaced in time, and a picture
+Both show the window of the map that holds its known cells, the plan and the drive (a
+ROS map is often mostly unknown space round the mapped area). An animation has at most ``MAX_FRAMES`` frames, evenly spaced in time, and a picture
 at most ``GIF_MAX_SIDE`` pixels on a side (large maps are sampled down): the file
 stays small whatever the drive's length or the map's size. The map and the planned
 path are drawn once; each frame adds the trajectory so far on a copy.
@@ -9,9 +10,11 @@ path are drawn once; each frame adds the trajectory so far on a copy.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from wayplan.grid import Grid
+from wayplan.grid import UNKNOWN, Grid, Origin
 from wayplan.render import BaseMapLayer, Canvas, Layer, PathLayer, PixelGeometry, encode_png
 from wayplan.render.potential import PolylineLayer
 from wayplan.render.trajectory import TrajectoryLayer
@@ -21,6 +24,36 @@ GIF_MIN_SIDE = 256
 GIF_MAX_SIDE = 480
 GIF_FRAME_MS = 80
 GIF_LAST_FRAME_MS = 1500  # the end stays on screen a moment before the loop restarts
+MARGIN_CELLS = 10
+
+
+def shown_part(grid: Grid, points: np.ndarray) -> Grid:
+    """The window of ``grid`` that holds its known cells and ``points`` (N x 2 metres),
+    with a margin: the same map frame, a smaller picture."""
+    rows, cols = np.nonzero(grid.cost != UNKNOWN)
+    cells = grid.world_to_cells_float(points).astype(np.int64)
+    xs = np.concatenate([cols, cells[:, 0]])
+    ys = np.concatenate([rows, cells[:, 1]])
+    if xs.size == 0:
+        return grid
+    x0 = max(int(xs.min()) - MARGIN_CELLS, 0)
+    y0 = max(int(ys.min()) - MARGIN_CELLS, 0)
+    x1 = min(int(xs.max()) + MARGIN_CELLS + 1, grid.width)
+    y1 = min(int(ys.max()) + MARGIN_CELLS + 1, grid.height)
+    if x0 >= x1 or y0 >= y1 or (x0, y0, x1, y1) == (0, 0, grid.width, grid.height):
+        return grid
+    o, res = grid.origin, grid.resolution
+    c, s = math.cos(o.yaw), math.sin(o.yaw)
+    corner = Origin(o.x + res * (c * x0 - s * y0), o.y + res * (s * x0 + c * y0), o.yaw)
+    return Grid(grid.cost[y0:y1, x0:x1], res, corner)
+
+
+def _window(grid: Grid, poses: np.ndarray, planned: np.ndarray | None, start, goal) -> Grid:
+    points = [np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, :2],
+              np.array([start[:2], goal[:2]], dtype=np.float64)]  # fmt: skip
+    if planned is not None:
+        points.append(np.asarray(planned, dtype=np.float64).reshape(-1, 3)[:, :2])
+    return shown_part(grid, np.vstack(points))
 
 
 def _markers(grid: Grid, start: tuple[float, ...], goal: tuple[float, ...]) -> PathLayer:
@@ -55,6 +88,7 @@ def drive_png(
     radius: float,
 ) -> bytes:
     """The PNG of a whole drive."""
+    grid = _window(grid, poses, planned, start, goal)
     layers = _background(grid, planned, start, goal)
     layers.append(TrajectoryLayer(np.asarray(poses), radius))
     canvas = _canvas(grid, PixelGeometry.fit(grid.width, grid.height), layers)
@@ -82,6 +116,7 @@ def drive_gif(
 
     from PIL import Image
 
+    grid = _window(grid, poses, planned, start, goal)
     geometry = PixelGeometry.fit(
         grid.width, grid.height, min_side=GIF_MIN_SIDE, max_side=GIF_MAX_SIDE
     )
@@ -101,4 +136,4 @@ def drive_gif(
     return out.getvalue()
 
 
-__all__ = ["MAX_FRAMES", "drive_gif", "drive_png", "frame_ends"]
+__all__ = ["MAX_FRAMES", "drive_gif", "drive_png", "frame_ends", "shown_part"]
