@@ -19,6 +19,18 @@ from typing import Any, NoReturn
 from wayplan_sim.mission import MODES
 
 PROG = "wayplan sim"
+DESCRIPTION = """\
+A simulated robot (a unicycle with speed and acceleration limits, a ray-cast LaserScan)
+that drives itself to its goal through the service, over HTTP or Zenoh.
+
+modes:
+  potential_field, bug1, bug2, tangent_bug
+          a step request with the scan every control period (--rate)
+  follow  plan once (--planner), then step the follow avoider along the path
+  stream  plan once with commands, and drive on the velocity commands
+
+It shows its progress on stderr, prints how it ended on stdout, and exits 0 when it
+reached the goal, 1 when it did not, 2 for a bad argument or a refused request."""
 DEFAULT_URL = "http://127.0.0.1:8000"
 DEFAULT_ZENOH = "tcp/127.0.0.1:7447"
 
@@ -47,7 +59,7 @@ def parser() -> argparse.ArgumentParser:
     from wayplan.cli import _pose
 
     p = _Parser(
-        prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog=PROG, description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument(
         "--map",
@@ -76,7 +88,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--robot-id",
         default="sim",
-        help="the robot's name on the Zenoh robot channel, wayplan/robot/<id>/",
+        help="the robot's name on the Zenoh robot channel, wayplan/robot/<id>/ (for the "
+        "service-side command stream of stream mode)",
     )
     p.add_argument(
         "--rate",

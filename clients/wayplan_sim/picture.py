@@ -2,10 +2,11 @@
 (``wayplan.render`` layers), and the drive as an animated GIF.
 
 Both show the window of the map that holds its known cells, the plan and the drive (a
-ROS map is often mostly unknown space round the mapped area). An animation has at most ``MAX_FRAMES`` frames, evenly spaced in time, and a picture
-at most ``GIF_MAX_SIDE`` pixels on a side (large maps are sampled down): the file
-stays small whatever the drive's length or the map's size. The map and the planned
-path are drawn once; each frame adds the trajectory so far on a copy.
+ROS map is often mostly unknown space round the mapped area). An animation has at most
+``MAX_FRAMES`` frames, evenly spaced in time, and a picture at most ``GIF_MAX_SIDE``
+pixels on a side (large maps are sampled down): the file stays small whatever the
+drive's length or the map's size. The map and the planned path are drawn once; each
+frame adds the trajectory so far on a copy.
 """
 
 from __future__ import annotations
