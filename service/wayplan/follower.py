@@ -131,6 +131,10 @@ class Decision:
     def reached(self) -> bool:
         return self.mode == MODES[kernel.REACHED]
 
+    @property
+    def rotating(self) -> bool:
+        return self.mode == MODES[kernel.ROTATING]
+
 
 def decide(
     track: Track,
@@ -140,9 +144,12 @@ def decide(
     clearance: float,
     goal_yaw: float | None,
     params: FollowerParams,
+    *,
+    rotating: bool = False,
 ) -> Decision:
     """One follower decision from ``pose`` at forward ``speed``, tracking from segment
-    ``index``; ``clearance``: metres from the robot's edge to the nearest obstacle."""
+    ``index``; ``clearance``: metres from the robot's edge to the nearest obstacle;
+    ``rotating``: the last decision turned in place (it goes on until aligned)."""
     v, w, index, mode = kernel.pursue(
         track.path,
         track.cum,
@@ -157,6 +164,7 @@ def decide(
         params.vector(),
         _NO_MAP,
         _NO_FRAME,
+        rotating,
     )
     return Decision(float(v), float(w), int(index), MODES[int(mode)])
 
@@ -185,7 +193,12 @@ class Rollout:
 
 
 def default_duration_s(track: Track, params: FollowerParams) -> float:
-    return 3.0 * track.length / params.max_linear_speed + _DEFAULT_DURATION_MARGIN_S
+    """Time to drive the whole path at the slowest speed the follower drives at (the
+    minimum speed, or the approach speed without one), with slack: slowing near
+    obstacles may hold the robot at that speed all the way."""
+    slowest = max(params.min_linear_speed, params.min_approach_speed)
+    slowest = min(slowest, params.max_linear_speed)
+    return 1.5 * track.length / slowest + _DEFAULT_DURATION_MARGIN_S
 
 
 def rollout_on_grid(

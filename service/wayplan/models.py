@@ -501,8 +501,8 @@ class CommandsRequest(VelocityLimits):
         gt=0,
         le=MAX_COMMAND_DURATION_S,
         allow_inf_nan=False,
-        description="s of simulated driving; default: 3 x the path's length at "
-        "max_linear_speed + 30 s",
+        description="s of simulated driving; default: 1.5 x the path's length at the "
+        "slowest driving speed (min_linear_speed, else min_approach_speed) + 30 s",
     )
     realtime: bool = Field(
         False,

@@ -52,8 +52,9 @@ def follow_step(inp: StepInput, options: FollowerOptions, memory: dict) -> StepO
         scan_clearance(inp.scan.hits, inp.radius),
         inp.goal_yaw,
         params,
+        rotating=bool(memory.get("rotating", False)),
     )
-    state = {"index": decision.index}
+    state = {"index": decision.index, "rotating": decision.rotating}
     if decision.reached:
         events = [] if memory.get("reached") else ["GOAL_REACHED"]
         return StepOutput(

@@ -55,6 +55,8 @@ ROTATING = 1  # in place, toward the lookahead point
 ALIGNING = 2  # in place at the goal, toward its yaw
 REACHED = 3
 
+# A turn in place toward the path ends below this heading error (rad).
+_ROTATE_EXIT_ANGLE = 0.1
 # A hidden lookahead point is pulled in by this factor, at most this many times.
 _LOOKAHEAD_CUT = 0.7
 _MAX_LOOKAHEAD_CUTS = 8
@@ -98,8 +100,9 @@ def _turn_in_place(error, params):
 @njit(**JIT)
 def track(path, cum, index, x, y, window):
     """The nearest segment to ``(x, y)`` from segment ``index`` on, among those starting
-    within ``window`` metres of path length ahead of it. Returns the segment, the
-    nearest point on it and that point's path length (arc length from the start)."""
+    within ``window`` metres of path length past its end (past the end: a long segment
+    must not hide the next ones). Returns the segment, the nearest point on it and that
+    point's path length (arc length from the start)."""
     n = path.shape[0]
     if n < 2:
         return 0, path[0, 0], path[0, 1], 0.0
@@ -107,7 +110,8 @@ def track(path, cum, index, x, y, window):
     best, best_d = index, math.inf
     bx, by, bs = path[index, 0], path[index, 1], cum[index]
     j = index
-    while j < n - 1 and cum[j] - cum[index] <= window:
+    horizon = cum[index + 1] + window
+    while j < n - 1 and cum[j] <= horizon:
         ax, ay = path[j, 0], path[j, 1]
         dx, dy = path[j + 1, 0] - ax, path[j + 1, 1] - ay
         length_sq = dx * dx + dy * dy
@@ -149,10 +153,15 @@ def lookahead_point(path, index, px, py, x, y, distance):
 
 @njit(**JIT)
 def pursue(
-    path, cum, index, x, y, yaw, v_now, clearance, goal_yaw, has_goal_yaw, params, blocked, frame
+    path, cum, index, x, y, yaw, v_now, clearance, goal_yaw, has_goal_yaw, params, blocked, frame,
+    rotating,
 ):  # fmt: skip
     """One follower decision: ``(v, w, index, mode)``, the wanted command (before the
     acceleration limits), the tracked segment and what the robot is doing.
+
+    ``rotating``: the last decision turned in place. The turn then goes on until the
+    heading error is below ``_ROTATE_EXIT_ANGLE`` (hysteresis): stopping it at
+    ``rotate_to_heading_angle`` would leave the robot spinning into its first arc.
 
     With a map (``blocked`` non-empty, ``frame`` its placement), a lookahead point the
     robot cannot see in a straight line is pulled closer along the path until it can:
@@ -184,10 +193,17 @@ def pursue(
     dx, dy = lx - x, ly - y
     ahead, left = c * dx + sn * dy, -sn * dx + c * dy
     heading_error = math.atan2(left, ahead)
-    if abs(heading_error) > params[ROTATE_TO_HEADING_ANGLE]:
+    turn_above = _ROTATE_EXIT_ANGLE if rotating else params[ROTATE_TO_HEADING_ANGLE]
+    if abs(heading_error) > turn_above:
         return 0.0, _turn_in_place(heading_error, params), index, ROTATING
     distance_sq = ahead * ahead + left * left
     curvature = 2.0 * left / distance_sq if distance_sq > 0.0 else 0.0
+    if blocked.shape[0] > 0 and not _arc_clear(
+        blocked, frame, x, y, yaw, curvature, _arc_length(math.sqrt(distance_sq), curvature)
+    ):
+        # The arc bulges into an obstacle the chord misses: face the point first (a
+        # disc turning in place hits nothing), then the arc is close to the chord.
+        return 0.0, _turn_in_place(heading_error, params), index, ROTATING
     v = params[MAX_V]
     if curvature != 0.0:
         radius = 1.0 / abs(curvature)
@@ -207,6 +223,32 @@ def pursue(
         v = params[MAX_W] / abs(curvature)
         w = params[MAX_W] if w > 0 else -params[MAX_W]
     return v, w, index, FOLLOWING
+
+
+@njit(inline="always", **JIT)
+def _arc_length(chord, curvature):
+    """Length of the arc of ``curvature`` through a point ``chord`` away, tangent to the
+    heading at the start."""
+    half_angle = math.asin(min(abs(curvature) * chord * 0.5, 1.0))
+    return chord if half_angle < 1e-9 else 2.0 * half_angle / abs(curvature)
+
+
+@njit(**JIT)
+def _arc_clear(blocked, frame, x, y, yaw, curvature, length):
+    """Whether a robot centre driven ``length`` metres along the arc of ``curvature``
+    from ``(x, y, yaw)`` stays on unblocked cells (checked every half cell)."""
+    steps = max(1, math.ceil(length / (0.5 * frame[4])))
+    ds = length / steps
+    for k in range(1, steps + 1):
+        s = k * ds
+        turn = curvature * s
+        half = 0.5 * turn
+        sinc = math.sin(half) / half if abs(half) > 1e-4 else 1.0 - half * half / 6.0
+        px = x + s * sinc * math.cos(yaw + half)
+        py = y + s * sinc * math.sin(yaw + half)
+        if _blocked_at(blocked, px, py, frame):
+            return False
+    return True
 
 
 @njit(**JIT)
@@ -282,6 +324,7 @@ def rollout(
     radius = params[RADIUS]
     reach = (params[SLOWDOWN_DISTANCE] + radius) / resolution + 1.0
     index = 0
+    mode = FOLLOWING
     for k in range(max_ticks):
         t = k * dt
         out_poses[k, 0], out_poses[k, 1], out_poses[k, 2], out_poses[k, 3] = t, x, y, yaw
@@ -292,7 +335,7 @@ def rollout(
             clearance = edge * resolution - radius
         want_v, want_w, index, mode = pursue(
             path, cum, index, x, y, yaw, v, clearance, goal_yaw, has_goal_yaw, params,
-            blocked, frame,
+            blocked, frame, mode == ROTATING,
         )  # fmt: skip
         v, w = limit_velocity(
             want_v, want_w, v, w, 0.0, params[MAX_V], params[MAX_W],
