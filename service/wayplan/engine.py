@@ -275,8 +275,7 @@ class Engine:
             result.status, result.message = output.status, output.message
             if request.commands is not None and result.status is PlanStatus.SUCCEEDED:
                 assert isinstance(problem, GridProblem)
-                termination.check("simulating the path follower")
-                self._fill_commands(result, problem, request)
+                self._fill_commands(result, problem, request, termination)
         except PlanningFailure as failure:
             result.status = failure.status
             result.message = failure.message
@@ -379,7 +378,11 @@ class Engine:
             raise ReplyTooLarge.over(bound, self.settings.max_reply_bytes)
 
     def _fill_commands(
-        self, result: PlanResult, problem: GridProblem, request: PlanRequest
+        self,
+        result: PlanResult,
+        problem: GridProblem,
+        request: PlanRequest,
+        termination: Termination,
     ) -> None:
         """The commands that drive the path: the follower simulated on the plan's grid.
         A predicted collision, or no arrival in time, becomes the result's status."""
@@ -396,6 +399,7 @@ class Engine:
             start_yaw=problem.start_yaw,
             goal_yaw=problem.goal_yaw,
             max_ticks=MAX_COMMAND_TICKS,
+            check=lambda: termination.check("simulating the path follower"),
         )
         collision = run.collision
         result.commands = CommandSequence.from_arrays(

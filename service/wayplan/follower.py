@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +42,8 @@ LIMIT_NAMES = frozenset(
 # A step has no map: its clearance comes from the scan.
 _NO_MAP = np.zeros((0, 0), dtype=np.uint8)
 _NO_FRAME = np.array([0.0, 0.0, 1.0, 0.0, 1.0])
+# Ticks per kernel call between two calls of ``check``: milliseconds of work.
+_TICKS_PER_SLICE = 512
 # Slack in the default run time: turning in place at the start and at the goal.
 _DEFAULT_DURATION_MARGIN_S = 30.0
 
@@ -211,11 +213,12 @@ def rollout_on_grid(
     start_yaw: float | None,
     goal_yaw: float | None,
     max_ticks: int,
+    check: Callable[[], None] | None = None,
 ) -> Rollout:
     """The robot, standing still at ``poses[0]`` (facing ``start_yaw``, else along the
     path), follows ``poses`` on ``problem``'s grid: its centre may only be on traversable
     cells (the inflated grid), and it slows near lethal ones. At most ``max_ticks``
-    commands."""
+    commands; ``check`` is called between slices of ticks and may raise (a deadline)."""
     started = time.perf_counter()
     track = Track.of(poses)
     dt = 1.0 / rate_hz
@@ -235,27 +238,32 @@ def rollout_on_grid(
     lethal = (grid.cost == LETHAL).view(np.uint8)
     commands = np.empty((ticks, 3))
     trajectory = np.empty((ticks + 1, 4))
-    x, y, yaw = (float(v) for v in track.path[0])
+    state = np.zeros(kernel.N_STATE)
+    state[kernel.S_X], state[kernel.S_Y], state[kernel.S_YAW] = track.path[0]
     if start_yaw is not None:
-        yaw = float(start_yaw)
-    count, outcome = kernel.rollout(
-        track.path,
-        track.cum,
-        x,
-        y,
-        yaw,
-        0.0,
-        0.0,
-        0.0 if goal_yaw is None else float(goal_yaw),
-        goal_yaw is not None,
-        params.vector(),
-        dt,
-        blocked,
-        lethal,
-        frame,
-        commands,
-        trajectory,
-    )
+        state[kernel.S_YAW] = float(start_yaw)
+    state[kernel.S_MODE] = kernel.FOLLOWING
+    vector = params.vector()
+    count, outcome = 0, kernel.ROLLOUT_RUNNING
+    while outcome == kernel.ROLLOUT_RUNNING:
+        if check is not None:
+            check()
+        count, outcome = kernel.rollout(
+            track.path,
+            track.cum,
+            state,
+            0.0 if goal_yaw is None else float(goal_yaw),
+            goal_yaw is not None,
+            vector,
+            dt,
+            blocked,
+            lethal,
+            frame,
+            commands,
+            trajectory,
+            count,
+            count + _TICKS_PER_SLICE,
+        )
     return Rollout(
         commands[:count].copy(),
         trajectory[: count + 1].copy(),

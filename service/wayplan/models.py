@@ -453,8 +453,8 @@ class FollowerOptions(Options):
     lookahead_time_s: float = Field(
         1.5, gt=0, le=60, description="s: the lookahead distance is |v| times this, clamped"
     )
-    min_lookahead_m: float = Field(0.3, gt=0, le=100, description="m")
-    max_lookahead_m: float = Field(0.9, gt=0, le=100, description="m")
+    min_lookahead_m: float = Field(0.3, gt=0, le=20, description="m")
+    max_lookahead_m: float = Field(0.9, gt=0, le=20, description="m")
     min_turning_radius_m: float = Field(
         0.9, ge=0, le=1000, description="m: on a tighter arc the speed is scaled by r / this"
     )

@@ -65,6 +65,13 @@ _MAX_LOOKAHEAD_CUTS = 8
 ROLLOUT_REACHED = 0
 ROLLOUT_COLLISION = 1
 ROLLOUT_OUT_OF_TIME = 2
+ROLLOUT_RUNNING = 3  # the slice of ticks is done, the run is not
+
+# Clearance is searched this many cells around the robot at most: beyond, the speed is
+# not regulated (a bound on each tick's work, whatever the options and the resolution).
+_MAX_CLEARANCE_CELLS = 32.0
+# An arc is checked at this many points at most.
+_MAX_ARC_SAMPLES = 256
 
 
 @njit(inline="always", **JIT)
@@ -236,8 +243,9 @@ def _arc_length(chord, curvature):
 @njit(**JIT)
 def _arc_clear(blocked, frame, x, y, yaw, curvature, length):
     """Whether a robot centre driven ``length`` metres along the arc of ``curvature``
-    from ``(x, y, yaw)`` stays on unblocked cells (checked every half cell)."""
-    steps = max(1, math.ceil(length / (0.5 * frame[4])))
+    from ``(x, y, yaw)`` stays on unblocked cells (checked every half cell, or at
+    ``_MAX_ARC_SAMPLES`` points on a longer arc)."""
+    steps = min(max(1, math.ceil(length / (0.5 * frame[4]))), _MAX_ARC_SAMPLES)
     ds = length / steps
     for k in range(1, steps + 1):
         s = k * ds
@@ -303,36 +311,55 @@ def _blocked_at(blocked, x, y, frame):
     return blocked[j, i] != 0
 
 
+# Slots of a rollout's ``state`` vector, carried from one slice of ticks to the next.
+S_X, S_Y, S_YAW, S_V, S_W, S_INDEX, S_MODE = range(7)
+N_STATE = 7
+
+
 @njit(**JIT)
 def rollout(
-    path, cum, x, y, yaw, v, w, goal_yaw, has_goal_yaw, params,
-    dt, blocked, lethal, frame, out_commands, out_poses,
+    path, cum, state, goal_yaw, has_goal_yaw, params, dt, blocked, lethal, frame,
+    out_commands, out_poses, k_start, k_stop,
 ):  # fmt: skip
-    """A unicycle at ``(x, y, yaw)`` moving at ``(v, w)`` follows ``path`` with one
-    :func:`pursue` decision every ``dt``, limited by :func:`limit_velocity` and held for
-    ``dt`` along the exact arc. ``out_commands[k]`` is ``[t, v, w]`` of tick k and
-    ``out_poses[k]`` ``[t, x, y, yaw]`` at its start (one more row than commands: the
-    pose after the last command). Each motion is checked against ``blocked`` (non-zero:
-    the robot's centre may not be there; outside the map is blocked) at steps of at most
-    half a cell; ``lethal`` gives the clearance the speed is regulated by.
+    """Ticks ``k_start..k_stop`` of a unicycle following ``path``: one :func:`pursue`
+    decision every ``dt``, limited by :func:`limit_velocity` and held for ``dt`` along
+    the exact arc. ``state`` (``S_*``: pose, velocity, tracked segment, mode) comes in
+    and goes out, so a caller runs the ticks in slices and checks its deadline between
+    them. ``out_commands[k]`` is ``[t, v, w]`` of tick k and ``out_poses[k]``
+    ``[t, x, y, yaw]`` at its start (one more row than commands: the pose after the
+    last command). Each motion is checked against ``blocked`` (non-zero: the robot's
+    centre may not be there; outside the map is blocked) at steps of at most half a
+    cell; ``lethal`` gives the clearance the speed is regulated by.
 
     Returns ``(ticks, outcome)``: ``ROLLOUT_REACHED`` once the robot stands at the goal
     with a zero command, ``ROLLOUT_COLLISION`` (``out_poses[ticks]`` is the first
-    blocked pose), or ``ROLLOUT_OUT_OF_TIME`` when the buffers are full."""
+    blocked pose), ``ROLLOUT_OUT_OF_TIME`` when the buffers are full, or
+    ``ROLLOUT_RUNNING`` at ``k_stop``."""
     max_ticks = out_commands.shape[0]
     resolution = frame[4]
     radius = params[RADIUS]
-    reach = (params[SLOWDOWN_DISTANCE] + radius) / resolution + 1.0
-    index = 0
-    mode = FOLLOWING
-    for k in range(max_ticks):
+    reach = min((params[SLOWDOWN_DISTANCE] + radius) / resolution + 1.0, _MAX_CLEARANCE_CELLS)
+    x, y, yaw, v, w = state[S_X], state[S_Y], state[S_YAW], state[S_V], state[S_W]
+    index, mode = int(state[S_INDEX]), int(state[S_MODE])
+    # Clearance is 1-Lipschitz in the position: from the last one measured, at (mx, my),
+    # it is at least that less the distance moved, so while that bound is beyond the
+    # slowdown distance nothing needs measuring.
+    mx, my, measured = x, y, -math.inf
+    for k in range(k_start, min(k_stop, max_ticks)):
         t = k * dt
         out_poses[k, 0], out_poses[k, 1], out_poses[k, 2], out_poses[k, 3] = t, x, y, yaw
-        clearance = math.inf
-        if params[SLOWDOWN_DISTANCE] > 0.0:
+        clearance = math.inf  # as far as the speed is concerned
+        if (
+            params[SLOWDOWN_DISTANCE] > 0.0
+            and measured - math.hypot(x - mx, y - my) < params[SLOWDOWN_DISTANCE]
+        ):
             fx, fy = _cell(x, y, frame)
             edge = map_clearance(lethal, fx, fy, reach)
-            clearance = edge * resolution - radius
+            mx, my = x, y
+            if edge == math.inf:  # nothing within reach: at least that far
+                measured = (math.floor(reach) - 1.0) * resolution - radius
+            else:
+                measured = clearance = edge * resolution - radius
         want_v, want_w, index, mode = pursue(
             path, cum, index, x, y, yaw, v, clearance, goal_yaw, has_goal_yaw, params,
             blocked, frame, mode == ROTATING,
@@ -360,6 +387,10 @@ def rollout(
                 out_poses[k + 1, 0] = t + (m + 1) * h
                 out_poses[k + 1, 1], out_poses[k + 1, 2], out_poses[k + 1, 3] = x, y, yaw
                 return k + 1, ROLLOUT_COLLISION
+    state[S_X], state[S_Y], state[S_YAW], state[S_V], state[S_W] = x, y, yaw, v, w
+    state[S_INDEX], state[S_MODE] = index, mode
+    if k_stop < max_ticks:
+        return k_stop, ROLLOUT_RUNNING
     out_poses[max_ticks, 0] = max_ticks * dt
     out_poses[max_ticks, 1], out_poses[max_ticks, 2], out_poses[max_ticks, 3] = x, y, yaw
     return max_ticks, ROLLOUT_OUT_OF_TIME
