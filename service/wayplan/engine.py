@@ -423,8 +423,8 @@ class Engine:
         elif run.outcome == "OUT_OF_TIME":
             result.status = PlanStatus.GOAL_NOT_REACHED
             result.message = (
-                f"the robot following the path did not reach the goal within "
-                f"{run.duration_s:.1f} s (max_duration_s)"
+                f"the robot following the path did not reach the goal in "
+                f"{run.duration_s:.1f} s of simulated driving (commands.max_duration_s)"
             )
         self._check_reply_size(result)
 

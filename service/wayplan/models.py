@@ -426,7 +426,7 @@ class VelocityLimits(_Model):
 
     max_linear_speed: float = Field(0.5, gt=0, le=100, allow_inf_nan=False, description="m/s")
     min_linear_speed: float = Field(
-        0.1,
+        0.25,
         ge=0,
         le=100,
         allow_inf_nan=False,
