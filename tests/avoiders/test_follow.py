@@ -236,6 +236,8 @@ def _plan(engine: Engine, spec: Any, start, goal, radius: float, **commands: flo
                 "goal": dict(zip(("x", "y", "yaw"), goal, strict=False)),
                 "robot": {"radius": radius},
                 "commands": {**LIMITS, **commands},
+                # The first rollout may compile its kernel (no cache yet) on a busy machine.
+                "deadline_ms": 60_000,
             }
         )
     )
