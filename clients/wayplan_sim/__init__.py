@@ -2,7 +2,8 @@
 with velocity and acceleration limits, a LaserScan simulator that ray-casts on the
 map, and footprint collision checks. No transports: tests, benchmarks and the
 simulated robot client drive them directly; ``drive`` runs the closed loop through
-any transport's step."""
+any transport's step. ``wayplan_sim.cli`` is the ``wayplan sim`` command (modes in
+``mission``, the stream mode's command source in ``stream``, pictures in ``picture``)."""
 
 from wayplan_sim.collision import collides
 from wayplan_sim.drive import COLLIDED, Robot, Run, Tick, drive, grid_scanner, step_request
