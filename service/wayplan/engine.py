@@ -556,6 +556,9 @@ class Engine:
         paths.warm()
         for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
             self._warm_result(form)
+        # The path follower (plan commands, the follow avoider): its first rollout would
+        # otherwise compile inside a request's deadline.
+        self._warm_result({"commands": {}})
 
     def _warm_result(self, form: dict[str, Any]) -> None:
         """The result kernels (poses, JSON rows) of one path form: a 4x4 plan."""
