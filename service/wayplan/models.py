@@ -426,7 +426,7 @@ class VelocityLimits(_Model):
 
     max_linear_speed: float = Field(0.5, gt=0, le=100, allow_inf_nan=False, description="m/s")
     min_linear_speed: float = Field(
-        0.1,
+        0.25,
         ge=0,
         le=100,
         allow_inf_nan=False,
@@ -453,8 +453,8 @@ class FollowerOptions(Options):
     lookahead_time_s: float = Field(
         1.5, gt=0, le=60, description="s: the lookahead distance is |v| times this, clamped"
     )
-    min_lookahead_m: float = Field(0.3, gt=0, le=100, description="m")
-    max_lookahead_m: float = Field(0.9, gt=0, le=100, description="m")
+    min_lookahead_m: float = Field(0.3, gt=0, le=20, description="m")
+    max_lookahead_m: float = Field(0.9, gt=0, le=20, description="m")
     min_turning_radius_m: float = Field(
         0.9, ge=0, le=1000, description="m: on a tighter arc the speed is scaled by r / this"
     )
@@ -501,8 +501,8 @@ class CommandsRequest(VelocityLimits):
         gt=0,
         le=MAX_COMMAND_DURATION_S,
         allow_inf_nan=False,
-        description="s of simulated driving; default: 3 x the path's length at "
-        "max_linear_speed + 30 s",
+        description="s of simulated driving; default: 1.5 x the path's length at the "
+        "slowest driving speed (min_linear_speed, else min_approach_speed) + 30 s",
     )
     realtime: bool = Field(
         False,
