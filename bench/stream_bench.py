@@ -58,7 +58,12 @@ def stream_request(rate_hz: float) -> dict[str, Any]:
         "start": {"x": 0.5, "y": 0.5},
         "goal": {"x": 3.5, "y": 2.5},
         "robot": {"radius": 0.1},
-        "commands": {"rate_hz": rate_hz, "max_linear_speed": 0.1, "realtime": True},
+        "commands": {
+            "rate_hz": rate_hz,
+            "min_linear_speed": 0.05,
+            "max_linear_speed": 0.1,
+            "realtime": True,
+        },
     }
 
 
