@@ -10,8 +10,9 @@ each, started a few milliseconds apart, and read them as NDJSON with
 end every one). Each stream asks for commands at ``rate`` Hz along a slow 3.6 m path
 (0.1 m/s), so none ends before the window does. Reported:
 
-* the command period a robot sees: every interval between two command arrivals, its
-  jitter ``|interval - 1 / rate|`` at p50, p99 and max, over every stream;
+* the command period a robot sees: every interval between two command arrivals once
+  every stream is open and planned (the steady state), its jitter
+  ``|interval - 1 / rate|`` at p50, p99 and max, over every stream;
 * plans while the streams run: ``POST /v1/plan`` of a small plan, one at a time from
   the parent, p50 and p99, against the same with no stream open (a stream that is only
   pacing holds no plan worker, so these should stay close);
@@ -75,12 +76,14 @@ SMALL_PLAN = json.dumps(
 # ------------------------------------------------------------------ robots
 
 
-async def robot_streams(url: str, count: int, rate_hz: float, seconds: float) -> list[float]:
+async def robot_streams(
+    url: str, count: int, rate_hz: float, seconds: float
+) -> list[tuple[float, float]]:
     """Open ``count`` streams, read each for ``seconds`` from its first command; every
-    interval between two commands (s)."""
+    interval between two commands (s), with when it ended (``time.monotonic()``)."""
     from wayplan_client import AsyncHttpClient, TimedTwist, WayplanError
 
-    intervals: list[float] = []
+    intervals: list[tuple[float, float]] = []
     body = stream_request(rate_hz)
     async with AsyncHttpClient(url, timeout_s=30) as client:
 
@@ -97,7 +100,7 @@ async def robot_streams(url: str, count: int, rate_hz: float, seconds: float) ->
                         if last is None:  # the window starts at the first command
                             ends = now + seconds
                         else:
-                            intervals.append(now - last)
+                            intervals.append((now, now - last))
                         last = now
                         if now >= ends:
                             break
@@ -159,10 +162,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             robot.start()
             pipes.append(receive)
             robots.append(robot)
-        time.sleep(min(args.seconds / 3, 5.0))  # every stream started
-        peak = _status(server.port)
+        # The steady state: every stream open, only pacing (the start's plans are over).
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            peak = _status(server.port)
+            if peak["streams_open"] >= args.streams and not peak["plans_in_flight"]:
+                break
+            time.sleep(0.05)
+        steady = time.monotonic()
         busy_plans = _plan_times(server.port, args.seconds / 3)
-        intervals = [i for pipe in pipes for i in pipe.recv()]
+        timed = [item for pipe in pipes for item in pipe.recv()]
+        intervals = [interval for at, interval in timed if at > steady]
         for robot in robots:
             robot.join(timeout=60)
         closed_at = time.monotonic()
@@ -226,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench stream", description=__doc__)
     parser.add_argument("--streams", type=int, default=200)
     parser.add_argument("--rate", type=float, default=20.0)
-    parser.add_argument("--seconds", type=float, default=15.0)
+    parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--processes", type=int, default=4)
     parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args(argv)

@@ -181,4 +181,4 @@ def test_the_step_group_times_real_ticks_in_process_and_over_http(engine: Engine
 def test_a_few_realtime_streams_go_through_the_stream_bench() -> None:
     with BackgroundServer(WayplanSettings(zenoh_enabled=False, workers=1)) as server:
         intervals = asyncio.run(robot_streams(server.url, 2, 50.0, 0.3))
-    assert len(intervals) >= 4 and all(i > 0 for i in intervals)
+    assert len(intervals) >= 4 and all(interval > 0 for _, interval in intervals)
