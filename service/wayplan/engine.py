@@ -550,7 +550,13 @@ class Engine:
         warm_every_planner()
         _warm_inflation()
         paths.warm()
-        for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
+        # The last form compiles the path follower's rollout (plans with commands).
+        for form in (
+            {},
+            {"path_encoding": "base64"},
+            {"path_format": "nav_msgs"},
+            {"commands": {}},
+        ):
             self._warm_result(form)
 
     def _warm_result(self, form: dict[str, Any]) -> None:

@@ -43,6 +43,7 @@ class Job:
     cancel: threading.Event = field(default_factory=threading.Event)
     future: Future | None = None
     fields: dict[str, Any] = field(default_factory=dict)
+    stream: Any = None  # a robot plan request's CommandStream (command_streams.py)
 
 
 class JobBook:

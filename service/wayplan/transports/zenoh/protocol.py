@@ -11,6 +11,7 @@ import hashlib
 import re
 from collections.abc import Iterable
 from typing import Any, Literal
+from urllib.parse import quote, unquote
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -21,6 +22,7 @@ KIND_ACCEPTED = "accepted"
 KIND_PROGRESS = "progress"
 KIND_RESULT = "result"
 KIND_ERROR = "error"  # a robot-channel step that failed: the body is the error reply
+KIND_CMD_VEL = "cmd_vel"  # a geometry_msgs/Twist on a robot's cmd_vel key
 Kind = Literal["accepted", "progress", "result", "error"]
 
 # Robot status values besides the PlanStatus values (SUCCEEDED, ...) and the ErrorCode
@@ -94,11 +96,29 @@ class Keys:
 
     def robot_of_request(self, key: str, channel: str = "plan") -> str | None:
         """The robot id of ``<ns>/robot/<id>/<channel>/request``, or None."""
-        prefix, suffix = f"{self.namespace}/robot/", f"/{channel}/request"
+        return self.robot_of(key, f"{channel}/request")
+
+    def robot_of(self, key: str, suffix: str) -> str | None:
+        """The robot id of ``<ns>/robot/<id>/<suffix>``, or None."""
+        prefix, suffix = f"{self.namespace}/robot/", f"/{suffix}"
         if not (key.startswith(prefix) and key.endswith(suffix)):
             return None
         robot = key[len(prefix) : -len(suffix)]
         return robot if robot and "/" not in robot else None
+
+    def robot_stop(self, robot_id: str) -> str:
+        return f"{self.namespace}/robot/{robot_id}/stop"
+
+    @property
+    def robot_stop_any(self) -> str:
+        return f"{self.namespace}/robot/*/stop"
+
+    def robot_heartbeat(self, robot_id: str) -> str:
+        return f"{self.namespace}/robot/{robot_id}/heartbeat"
+
+    @property
+    def robot_heartbeat_any(self) -> str:
+        return f"{self.namespace}/robot/*/heartbeat"
 
     def robot_path(self, robot_id: str) -> str:
         return f"{self.namespace}/robot/{robot_id}/path"
@@ -110,20 +130,26 @@ class Keys:
 # ----------------------------------------------------------------- attachment
 
 
-def attachment(kind: str, replica_id: str) -> bytes:
-    """The attachment of every reply: Zenoh selector-parameter syntax, ``;``-separated."""
-    return f"kind={kind};replica={replica_id}".encode()
+def attachment(kind: str, replica_id: str, **fields: object) -> bytes:
+    """The attachment of every reply: Zenoh selector-parameter syntax, ``;``-separated.
+    Extra ``fields`` (a command's ``request_id``, ``seq``, ``t``) are percent-encoded,
+    so a request id cannot break the syntax."""
+    text = f"kind={kind};replica={replica_id}"
+    for name, value in fields.items():
+        text += f";{name}={quote(str(value), safe='')}"
+    return text.encode()
 
 
 def parse_attachment(raw: bytes | None) -> dict[str, str]:
-    """``kind=result;replica=a`` -> ``{"kind": "result", "replica": "a"}`` (lenient)."""
+    """``kind=result;replica=a`` -> ``{"kind": "result", "replica": "a"}`` (lenient;
+    values are percent-decoded)."""
     if not raw:
         return {}
     fields: dict[str, str] = {}
     for part in raw.decode("utf-8", "replace").split(";"):
         key, sep, value = part.partition("=")
         if sep and key:
-            fields[key.strip()] = value.strip()
+            fields[key.strip()] = unquote(value.strip())
     return fields
 
 
@@ -160,11 +186,31 @@ class RobotStatus(_Wire):
     request_id: str | None = Field(description="the request's id, or one the replica made up")
     status: str = Field(
         description="ACCEPTED, then a PlanStatus (SUCCEEDED, NO_VALID_PATH, ...) or an "
-        "ErrorCode (INVALID_REQUEST, BUSY, ...)"
+        "ErrorCode (INVALID_REQUEST, BUSY, ...); or why the request ended early: a "
+        "StreamStop (SUPERSEDED, STOPPED, HEARTBEAT_LOST) or CANCELED (replica shutdown)"
     )
     message: str = ""
     details: Any = Field(None, description="an error's details, as in the error body")
     replica: str
+    commands_sent: int | None = Field(
+        None,
+        description="requests with commands, in the final status: the cmd_vel messages "
+        "published (absent for requests without commands)",
+    )
+    duration_s: float | None = Field(
+        None,
+        description="requests with commands, in the final status: s from the first "
+        "command published to the last",
+    )
+
+    def to_json(self) -> bytes:
+        """The status as JSON; the stream fields only when set, so a status of a request
+        without commands reads as it did before they existed."""
+        unset = {name for name in _STREAM_FIELDS if getattr(self, name) is None}
+        return self.model_dump_json(exclude=unset).encode()
+
+
+_STREAM_FIELDS = ("commands_sent", "duration_s")
 
 
 # ------------------------------------------------------------------ ownership

@@ -22,7 +22,7 @@ import zenoh
 from pydantic import TypeAdapter
 
 from wayplan.engine import Engine
-from wayplan.errors import Busy, ErrorCode, PayloadTooLarge, RequestError
+from wayplan.errors import Busy, ErrorCode, PayloadTooLarge, PlanStatus, RequestError
 from wayplan.models import (
     AvoiderInfo,
     PlannerInfo,
@@ -35,17 +35,18 @@ from wayplan.models import (
 from wayplan.planners import registry
 from wayplan.settings import WayplanSettings
 from wayplan.transports import codec
+from wayplan.transports.zenoh.command_streams import CommandScheduler, CommandStream, StreamBook
 from wayplan.transports.zenoh.config import build_config
 from wayplan.transports.zenoh.jobs import Job, JobBook, ms
 from wayplan.transports.zenoh.logs import log_line, quietly
 from wayplan.transports.zenoh.payloads import JSON, check_encoding, peek_request_id
 from wayplan.transports.zenoh.protocol import (
     KIND_ACCEPTED,
+    KIND_CMD_VEL,
     KIND_ERROR,
     KIND_PROGRESS,
     KIND_RESULT,
     SERVICES,
-    STATUS_ACCEPTED,
     STEP_SERVICES,
     Accepted,
     Keys,
@@ -96,6 +97,9 @@ class ZenohTransport:
         self._declared: list[Any] = []
         self._live: LiveReplicas | None = None
         self._token: zenoh.LivelinessToken | None = None
+        # Robot command streams: each robot's current one, and the thread that paces them.
+        self._streams = StreamBook(_RobotPublisher(self))
+        self._scheduler = CommandScheduler()
         self._services: dict[str, Callable[[Job, bytes], str]] = {
             "plan": self._serve_plan,
             "validate-path": self._serve_validate_path,
@@ -140,10 +144,18 @@ class ZenohTransport:
                 self._declared.append(
                     session.declare_subscriber(key, partial(self._on_robot_request, channel))
                 )
+            self._scheduler.start()
+            self._declared.append(
+                session.declare_subscriber(self.keys.robot_stop_any, self._on_robot_stop)
+            )
+            self._declared.append(
+                session.declare_subscriber(self.keys.robot_heartbeat_any, self._on_heartbeat)
+            )
             self._token = session.liveliness().declare_token(self.keys.alive(self.replica_id))
         except BaseException:
             self._jobs.stop()
             self._step_jobs.stop()
+            self._scheduler.close()
             self._session, self._declared, self._live = None, [], None
             quietly(session.close)
             raise
@@ -168,6 +180,11 @@ class ZenohTransport:
             quietly(entity.undeclare)
         self._jobs.drain(grace_s)
         self._step_jobs.drain(grace_s)
+        # Streams still pacing commands end now: a zero Twist and CANCELED each.
+        ended = self._streams.end_all(PlanStatus.CANCELED)
+        if ended:
+            log.info("zenoh shutdown: ended %d robot command stream(s)", ended)
+        self._scheduler.close()
         if self._own_step_pool:
             self.step_pool.shutdown(wait=False)
         if self._token is not None:
@@ -208,8 +225,8 @@ class ZenohTransport:
             quietly(job.query.drop)
         elif job.robot_id is not None and job.service == "robot-step":
             self._publish_step_error(job.robot_id, busy)
-        elif job.robot_id is not None:
-            self._publish_status(job.robot_id, None, busy.code.value, busy.message)
+        elif job.stream is not None:
+            job.stream.fail(None, busy.code.value, busy.message, busy.details)
 
     def _check_size(self, size: int) -> None:
         limit = self.settings.max_body_bytes
@@ -347,17 +364,26 @@ class ZenohTransport:
 
     # ------------------------------------------------------- robot channels
 
+    def _robot_of(self, key: str, suffix: str) -> str | None:
+        """The concrete robot id in ``<ns>/robot/<id>/<suffix>``, or None (logged)."""
+        robot = self.keys.robot_of(key, suffix)
+        if robot is None or any(c in robot for c in "*$?#"):
+            log.warning("zenoh: ignoring a message on %s (no concrete robot id)", key)
+            return None
+        return robot
+
     def _on_robot_request(self, channel: str, sample: zenoh.Sample) -> None:
         """Zenoh callback for ``<ns>/robot/*/{plan,step}/request``: only the owner takes it.
-        The size is checked first, so an oversized payload costs no ownership lookup."""
+        The size is checked first, so an oversized payload costs no ownership lookup. A
+        plan request supersedes the robot's running stream at once, while it queues."""
         key = str(sample.key_expr)
-        robot = self.keys.robot_of_request(key, channel)
-        if robot is None or any(c in robot for c in "*$?#"):
-            log.warning("zenoh: ignoring a robot request on %s (no concrete robot id)", key)
+        robot = self._robot_of(key, f"{channel}/request")
+        if robot is None:
             return
         payload = sample.payload
         size = len(payload)
         step = channel == "step"
+        stream: CommandStream | None = None
         try:
             # The size first: cheap, and it needs no view of the replicas.
             self._check_size(size)
@@ -374,6 +400,8 @@ class ZenohTransport:
             if step:
                 self._step_jobs.admit(job, self._run_robot_step)
             else:
+                stream = self._streams.begin(robot)
+                job.stream, job.cancel = stream, stream.cancel
                 self._jobs.admit(job, self._run_robot)
         except RequestError as exc:
             if not self.owns(robot):  # one status for the robot, from its owner
@@ -388,6 +416,8 @@ class ZenohTransport:
             )
             if step:
                 self._publish_step_error(robot, exc)
+            elif stream is not None:
+                stream.fail(None, exc.code.value, exc.message, exc.details)
             else:
                 self._publish_status(robot, None, exc.code.value, exc.message, exc.details)
 
@@ -402,7 +432,8 @@ class ZenohTransport:
         try:
             check_encoding(job.encoding)
             result = self._step(job, job.payload.to_bytes())
-            self._publish(self.keys.robot_cmd_vel(robot), "cmd_vel", codec.encode(result.command))
+            command = codec.encode(result.command)
+            self._publish(self.keys.robot_cmd_vel(robot), KIND_CMD_VEL, command)
             self._publish(self.keys.robot_step_status(robot), KIND_RESULT, codec.encode(result))
             job.fields["status"] = result.status.value
         except RequestError as exc:
@@ -418,13 +449,17 @@ class ZenohTransport:
             self._log(level, **job.fields)
 
     def _publish_step_error(self, robot: str, exc: Exception) -> None:
-        self._publish(self.keys.robot_cmd_vel(robot), "cmd_vel", codec.encode(Twist()))
+        self._publish(self.keys.robot_cmd_vel(robot), KIND_CMD_VEL, codec.encode(Twist()))
         body = codec.encode_json(codec.error_body(exc))
         self._publish(self.keys.robot_step_status(robot), KIND_ERROR, body)
 
     def _run_robot(self, job: Job) -> None:
-        robot = job.robot_id
-        assert robot is not None and job.payload is not None
+        """A robot-channel plan request: ACCEPTED, plan, the path, then (asked for, and
+        the plan SUCCEEDED) the commands on the scheduler, else the final status. Every
+        publication goes through the request's stream, which drops them once a newer
+        request, a stop or shutdown ended it."""
+        robot, stream = job.robot_id, job.stream
+        assert robot is not None and job.payload is not None and stream is not None
         job.fields.update(key=job.key, robot_id=robot, bytes=job.size, queue_ms=ms(job.received))
         rid: str | None = None
         level = logging.INFO
@@ -437,33 +472,94 @@ class ZenohTransport:
                 rid = peek_request_id(body)  # the status names the request if it can
                 raise
             rid = request.request_id
-            self._publish_status(robot, rid, STATUS_ACCEPTED, "")
+            assert rid is not None
+            spec = request.commands
+            heartbeat_s = spec.heartbeat_timeout_s if spec is not None else None
+            if not stream.open(
+                rid, asks_commands=spec is not None, heartbeat_timeout_s=heartbeat_s
+            ):
+                job.fields["status"] = "ENDED_WHILE_QUEUED"
+                return
             result = self.engine.plan(request, cancel=job.cancel, notes=job.fields)
             job.fields["planning_time_ms"] = round(result.planning_time_ms, 3)
-            self._publish(self.keys.robot_path(robot), KIND_RESULT, codec.encode(result))
-            self._publish_status(robot, rid, result.status.value, result.message)
             job.fields["status"] = result.status.value
+            if not stream.publish_path(codec.encode(result)):
+                job.fields["stream"] = "ended"
+                return
+            commands = result.commands
+            if spec is None or commands is None or result.status is not PlanStatus.SUCCEEDED:
+                # Commands predicted to collide or to fall short are not driven.
+                stream.finish_plan(result.status.value, result.message)
+                return
+            job.fields["commands"] = len(commands.commands_array)
+            due = stream.start_streaming(
+                commands.commands_array,
+                realtime=spec.realtime,
+                final_status=result.status.value,
+                final_message=result.message,
+            )
+            if due is not None:
+                self._scheduler.add(stream, due)
         except RequestError as exc:
             level = logging.WARNING
             job.fields.update(status=exc.code.value, error=exc.message[:200])
-            self._publish_status(robot, rid, exc.code.value, exc.message, exc.details)
+            stream.fail(rid, exc.code.value, exc.message, exc.details)
         except Exception:  # a bug, never the robot's input
             log.exception("zenoh robot request on %s failed", job.key)
             job.fields["status"] = ErrorCode.INTERNAL.value
-            self._publish_status(robot, rid, ErrorCode.INTERNAL.value, "internal error")
+            stream.fail(rid, ErrorCode.INTERNAL.value, "internal error", None)
         finally:
             job.fields["total_ms"] = ms(job.received)
             self._log(level, **job.fields)
 
-    def _publish(self, key: str, kind: str, body: bytes) -> None:
+    def _on_robot_stop(self, sample: zenoh.Sample) -> None:
+        """Zenoh callback for ``<ns>/robot/*/stop``: the owner publishes a zero Twist and
+        ends the robot's stream (only the one named by ``{"request_id"}``, if given)."""
+        key = str(sample.key_expr)
+        robot = self._robot_of(key, "stop")
+        if robot is None or not self.owns(robot):
+            return
+        payload = sample.payload
+        body = payload.to_bytes() if len(payload) <= _MAX_STOP_BYTES else b""
+        named = peek_request_id(body) if body.strip() else None
+        stream = self._streams.stop(robot, named)
+        self._log(
+            logging.INFO,
+            key=key,
+            robot_id=robot,
+            request_id=named if stream is None else stream.request_id,
+            status="STOPPED" if stream is not None else "NO_STREAM",
+        )
+
+    def _on_heartbeat(self, sample: zenoh.Sample) -> None:
+        """Zenoh callback for ``<ns>/robot/*/heartbeat``: feeds the stream's watchdog."""
+        robot = self.keys.robot_of(str(sample.key_expr), "heartbeat")
+        if robot is not None:
+            self._streams.heartbeat(robot)
+
+    def _publish(
+        self, key: str, kind: str, body: bytes, tag: bytes | None = None, **options: Any
+    ) -> None:
+        """Put ``body`` on ``key``; ``tag``: the attachment, if not just kind and replica."""
         session = self._session
         if session is not None:
             quietly(
-                session.put, key, body, encoding=JSON, attachment=attachment(kind, self.replica_id)
+                session.put,
+                key,
+                body,
+                encoding=JSON,
+                attachment=tag or attachment(kind, self.replica_id),
+                **options,
             )
 
     def _publish_status(
-        self, robot: str, request_id: str | None, status: str, message: str, details: Any = None
+        self,
+        robot: str,
+        request_id: str | None,
+        status: str,
+        message: str,
+        details: Any = None,
+        **stream_fields: Any,
     ) -> None:
         report = RobotStatus(
             robot_id=robot,
@@ -472,8 +568,52 @@ class ZenohTransport:
             message=message,
             details=details,
             replica=self.replica_id,
+            **stream_fields,
         )
-        self._publish(self.keys.robot_status(robot), "status", codec.encode(report))
+        self._publish(self.keys.robot_status(robot), "status", report.to_json())
 
     def _log(self, level: int, **fields: Any) -> None:
         log_line(level, self.replica_id, **fields)
+
+
+# A stop message is at most {"request_id": "<128 characters>"}; anything longer is read
+# as a plain stop.
+_MAX_STOP_BYTES = 1024
+
+
+class _RobotPublisher:
+    """How a robot's :class:`CommandStream` publishes, on the transport's session."""
+
+    __slots__ = ("_transport",)
+
+    def __init__(self, transport: ZenohTransport) -> None:
+        self._transport = transport
+
+    def status(self, stream: CommandStream, status: str, message: str, **extra: Any) -> None:
+        transport = self._transport
+        transport._publish_status(stream.robot_id, stream.request_id, status, message, **extra)
+
+    def path(self, stream: CommandStream, body: bytes) -> None:
+        transport = self._transport
+        transport._publish(transport.keys.robot_path(stream.robot_id), KIND_RESULT, body)
+
+    def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
+        transport = self._transport
+        # The Twist as codec.encode(Twist) writes it, without a model per command.
+        body = (
+            f'{{"linear":{{"x":{v!r},"y":0.0,"z":0.0}},"angular":{{"x":0.0,"y":0.0,"z":{w!r}}}}}'
+        ).encode()
+        tag = attachment(
+            KIND_CMD_VEL, transport.replica_id, request_id=stream.request_id, seq=seq, t=round(t, 6)
+        )
+        # express: sent at once, not held for a batch; the period is the point.
+        transport._publish(
+            transport.keys.robot_cmd_vel(stream.robot_id), KIND_CMD_VEL, body, tag, express=True
+        )
+
+    def zero(self, robot_id: str, request_id: str | None = None) -> None:
+        transport = self._transport
+        fields = {} if request_id is None else {"request_id": request_id}
+        tag = attachment(KIND_CMD_VEL, transport.replica_id, **fields)
+        key = transport.keys.robot_cmd_vel(robot_id)
+        transport._publish(key, KIND_CMD_VEL, codec.encode(Twist()), tag)
