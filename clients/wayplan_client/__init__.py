@@ -31,12 +31,16 @@ from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
 if TYPE_CHECKING:
     from wayplan_client.http import AsyncHttpClient, HttpClient, PlanPicture
     from wayplan_client.zenoh import ZenohClient
+    from wayplan_client.zenoh_drive import AsyncRobotDrive, RobotDrive, StreamCommand
 
 _LAZY = {
     "HttpClient": "wayplan_client.http",
     "AsyncHttpClient": "wayplan_client.http",
     "PlanPicture": "wayplan_client.http",
     "ZenohClient": "wayplan_client.zenoh",
+    "RobotDrive": "wayplan_client.zenoh_drive",
+    "AsyncRobotDrive": "wayplan_client.zenoh_drive",
+    "StreamCommand": "wayplan_client.zenoh_drive",
 }
 
 __all__ = [
@@ -45,6 +49,7 @@ __all__ = [
     "UNAVAILABLE",
     "Accepted",
     "AsyncHttpClient",
+    "AsyncRobotDrive",
     "BuiltinMapInfo",
     "HttpClient",
     "PlanPicture",
@@ -52,7 +57,9 @@ __all__ = [
     "PlanResult",
     "PlannerInfo",
     "Progress",
+    "RobotDrive",
     "RobotStatus",
+    "StreamCommand",
     "ValidatePathRequest",
     "ValidatePathResult",
     "WayplanError",

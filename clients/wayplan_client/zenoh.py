@@ -1,4 +1,5 @@
-"""Zenoh client: the same calls as the HTTP clients, plus ``plan_stream``, spread over replicas.
+"""Zenoh client: the same calls as the HTTP clients, plus ``plan_stream``, spread over
+replicas, and a robot's command stream (``drive``, ``drive_async``, ``stop``).
 
 The client watches the replicas' liveliness tokens (``<ns>/alive/<id>``), sends each
 query to the next live replica in turn (``<ns>/replica/<id>/<service>``), and retries
@@ -14,7 +15,7 @@ import json
 import logging
 from collections import Counter
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 from pydantic import BaseModel, TypeAdapter
@@ -41,6 +42,10 @@ from wayplan.transports.zenoh.protocol import (
 from wayplan.transports.zenoh.replicas import LiveReplicas
 from wayplan_client import _requests
 from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
+from wayplan_client.zenoh_drive import AsyncRobotDrive, Rerequest, RobotDrive
+
+if TYPE_CHECKING:
+    from wayplan_client.zenoh_drive import _RobotDrive
 
 log = logging.getLogger("wayplan_client.zenoh")
 
@@ -73,7 +78,8 @@ def client_config(
 
 
 class ZenohClient:
-    """``plan``, ``plan_stream``, ``validate_path`` and ``planners`` over Zenoh.
+    """``plan``, ``plan_stream``, ``validate_path`` and ``planners`` over Zenoh, and a
+    robot's command stream on its robot channel (``drive``, ``drive_async``, ``stop``).
 
     Give ``connect`` endpoints (the service's listener, or a router), a ready
     ``config``, or an open ``session`` (which the client then leaves open on close).
@@ -101,6 +107,7 @@ class ZenohClient:
         self.max_attempts = max(1, max_attempts)
         self.answered: Counter[str] = Counter()
         self._watchers: dict[str, set[_Watch]] = {}
+        self._drives: set[_RobotDrive] = set()
         self._turn = 0
         self._own_session = session is None
         self._session = session or zenoh.open(config or client_config(connect, mode=mode))
@@ -145,6 +152,86 @@ class ZenohClient:
     def planners(self) -> list[PlannerInfo]:
         return self._single("planners", None, _PLANNERS)
 
+    # ------------------------------------------------- robot command streams
+
+    def drive(
+        self,
+        robot_id: str,
+        request: PlanRequest | dict | None = None,
+        /,
+        *,
+        heartbeat_interval_s: float | None = None,
+        rerequest: Rerequest | None = None,
+        timeout_s: float | None = None,
+        **fields: Any,
+    ) -> RobotDrive:
+        """Publish ``request`` on ``robot_id``'s robot channel and iterate what its
+        owning replica publishes for it: ``RobotStatus`` ACCEPTED, the path
+        (``PlanResult``), one ``StreamCommand`` per ``cmd_vel`` (when the request has
+        ``commands``), and the final ``RobotStatus``, after which the iteration ends.
+
+        While it is open it heartbeats on ``<ns>/robot/<id>/heartbeat`` every
+        ``heartbeat_interval_s`` (default: a quarter of the request's
+        ``commands.heartbeat_timeout_s``). Closing it before the final status stops the
+        stream. ``timeout_s`` (default: the client's) bounds the wait for each message.
+
+        If the owning replica leaves before the final status (its liveliness token
+        goes, or it shuts down and ends the stream with CANCELED), ``rerequest(last
+        request as a dict)`` gives the request to publish instead (e.g. the start moved
+        to the robot's pose), under a new ``request_id``; the iteration goes on with the
+        new owner's ACCEPTED, path and commands. Without ``rerequest`` (or when it
+        returns None) the iteration raises ``WayplanError(UNAVAILABLE)``.
+        """
+        return RobotDrive(
+            self,
+            robot_id,
+            request,
+            fields,
+            heartbeat_interval_s=heartbeat_interval_s,
+            rerequest=rerequest,
+            timeout_s=timeout_s,
+        )
+
+    def drive_async(
+        self,
+        robot_id: str,
+        request: PlanRequest | dict | None = None,
+        /,
+        *,
+        heartbeat_interval_s: float | None = None,
+        rerequest: Rerequest | None = None,
+        timeout_s: float | None = None,
+        **fields: Any,
+    ) -> AsyncRobotDrive:
+        """:meth:`drive` as an async iterator (``async for``); call it on the loop."""
+        return AsyncRobotDrive(
+            self,
+            robot_id,
+            request,
+            fields,
+            heartbeat_interval_s=heartbeat_interval_s,
+            rerequest=rerequest,
+            timeout_s=timeout_s,
+        )
+
+    def stop(self, robot_id: str, request_id: str | None = None) -> None:
+        """Publish on ``<ns>/robot/<id>/stop``: the owner publishes a zero Twist and ends
+        the robot's stream with STOPPED (with ``request_id``: only that request's)."""
+        payload = b"" if request_id is None else json.dumps({"request_id": request_id})
+        self._session.put(self.keys.robot_stop(robot_id), payload)
+
+    @property
+    def session(self) -> zenoh.Session:
+        return self._session
+
+    def _add_drive(self, drive: _RobotDrive) -> None:
+        with self._live.changed:
+            self._drives.add(drive)
+
+    def _remove_drive(self, drive: _RobotDrive) -> None:
+        with self._live.changed:
+            self._drives.discard(drive)
+
     def avoiders(self) -> list[AvoiderInfo]:
         return self._single("avoiders", None, _AVOIDERS)
 
@@ -181,6 +268,8 @@ class ZenohClient:
         if not alive:
             for watch in self._watchers.get(replica, ()):
                 watch.replica_left()
+            for drive in self._drives:
+                drive.replica_left(replica, self._live.alive)
 
     def _pick(self, exclude: set[str]) -> str | None:
         """The next live replica in turn, skipping ``exclude``; on a first try, waits up

@@ -88,11 +88,11 @@ class CommandStream:
         self._stop_reason: str | None = None
         self._stop_message = ""
         self._asks_commands = False
+        self.realtime = False
         self.heartbeat_timeout_s: float | None = None
         self.last_heartbeat = time.monotonic()  # the request's arrival counts as one
         # Set when streaming starts:
         self._commands = np.zeros((0, 3))
-        self._realtime = False
         self._t0 = 0.0
         self._next = 0
         self._final_status = ""
@@ -103,13 +103,19 @@ class CommandStream:
     # --------------------------------------------------------- the worker
 
     def open(
-        self, request_id: str, *, asks_commands: bool, heartbeat_timeout_s: float | None
+        self,
+        request_id: str,
+        *,
+        asks_commands: bool,
+        realtime: bool,
+        heartbeat_timeout_s: float | None,
     ) -> bool:
         """The worker decoded the request: ACCEPTED goes out, and True: plan it. False:
         the stream ended while it was queued (its final status is out now)."""
         with self._lock:
             self.request_id = request_id
             self._asks_commands = asks_commands
+            self.realtime = realtime
             self.heartbeat_timeout_s = heartbeat_timeout_s
             if self._stop_reason is not None:
                 self._finish(self._stop_reason, self._stop_message)
@@ -145,12 +151,7 @@ class CommandStream:
                 self._finish(status, message)
 
     def start_streaming(
-        self,
-        commands: np.ndarray,
-        *,
-        realtime: bool,
-        final_status: str,
-        final_message: str,
+        self, commands: np.ndarray, *, final_status: str, final_message: str
     ) -> float | None:
         """Streaming begins now; returns when the scheduler should first fire it: now
         (None: the stream ended meanwhile). A heartbeat lost while it planned ends it
@@ -160,7 +161,6 @@ class CommandStream:
                 return None
             self.phase = Phase.STREAMING
             self._commands = commands
-            self._realtime = realtime
             self._final_status, self._final_message = final_status, final_message
             self._t0 = time.monotonic()
             return self._t0
@@ -179,7 +179,7 @@ class CommandStream:
                 self._finish(StreamStop.HEARTBEAT_LOST, _STOP_MESSAGES[StreamStop.HEARTBEAT_LOST])
                 return None
             commands, n = self._commands, len(self._commands)
-            if self._realtime:
+            if self.realtime:
                 # Everything due by now (one, unless the scheduler was late).
                 while self._next < n and self._t0 + commands[self._next, 0] <= now:
                     self._send(now)
@@ -189,11 +189,17 @@ class CommandStream:
             if self._next >= n:
                 self._finish(self._final_status, self._final_message)
                 return None
-            due = self._t0 + float(commands[self._next, 0]) if self._realtime else now
+            due = self._t0 + float(commands[self._next, 0]) if self.realtime else now
             if timeout is not None:
                 # Wake for the watchdog too; a heartbeat meanwhile just moves it on.
                 due = min(due, self.last_heartbeat + timeout + 1e-4)
             return due
+
+    @property
+    def lossless(self) -> bool:
+        """A stream sent as fast as possible: its messages wait for a slow receiver
+        rather than being dropped (it has its own scheduler, so it delays no other)."""
+        return self._asks_commands and not self.realtime
 
     def _send(self, now: float) -> None:
         k = self._next

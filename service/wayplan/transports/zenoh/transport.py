@@ -99,7 +99,10 @@ class ZenohTransport:
         self._token: zenoh.LivelinessToken | None = None
         # Robot command streams: each robot's current one, and the thread that paces them.
         self._streams = StreamBook(_RobotPublisher(self))
-        self._scheduler = CommandScheduler()
+        # Realtime streams on one scheduler; streams sent as fast as possible on another,
+        # since they wait for slow receivers (lossless) and must not delay the paced ones.
+        self._paced = CommandScheduler("wayplan-cmd-paced")
+        self._bulk = CommandScheduler("wayplan-cmd-bulk")
         self._services: dict[str, Callable[[Job, bytes], str]] = {
             "plan": self._serve_plan,
             "validate-path": self._serve_validate_path,
@@ -144,7 +147,8 @@ class ZenohTransport:
                 self._declared.append(
                     session.declare_subscriber(key, partial(self._on_robot_request, channel))
                 )
-            self._scheduler.start()
+            self._paced.start()
+            self._bulk.start()
             self._declared.append(
                 session.declare_subscriber(self.keys.robot_stop_any, self._on_robot_stop)
             )
@@ -155,7 +159,8 @@ class ZenohTransport:
         except BaseException:
             self._jobs.stop()
             self._step_jobs.stop()
-            self._scheduler.close()
+            self._paced.close()
+            self._bulk.close()
             self._session, self._declared, self._live = None, [], None
             quietly(session.close)
             raise
@@ -184,7 +189,8 @@ class ZenohTransport:
         ended = self._streams.end_all(PlanStatus.CANCELED)
         if ended:
             log.info("zenoh shutdown: ended %d robot command stream(s)", ended)
-        self._scheduler.close()
+        self._paced.close()
+        self._bulk.close()
         if self._own_step_pool:
             self.step_pool.shutdown(wait=False)
         if self._token is not None:
@@ -476,7 +482,10 @@ class ZenohTransport:
             spec = request.commands
             heartbeat_s = spec.heartbeat_timeout_s if spec is not None else None
             if not stream.open(
-                rid, asks_commands=spec is not None, heartbeat_timeout_s=heartbeat_s
+                rid,
+                asks_commands=spec is not None,
+                realtime=spec is not None and spec.realtime,
+                heartbeat_timeout_s=heartbeat_s,
             ):
                 job.fields["status"] = "ENDED_WHILE_QUEUED"
                 return
@@ -494,12 +503,11 @@ class ZenohTransport:
             job.fields["commands"] = len(commands.commands_array)
             due = stream.start_streaming(
                 commands.commands_array,
-                realtime=spec.realtime,
                 final_status=result.status.value,
                 final_message=result.message,
             )
             if due is not None:
-                self._scheduler.add(stream, due)
+                (self._paced if spec.realtime else self._bulk).add(stream, due)
         except RequestError as exc:
             level = logging.WARNING
             job.fields.update(status=exc.code.value, error=exc.message[:200])
@@ -559,7 +567,10 @@ class ZenohTransport:
         status: str,
         message: str,
         details: Any = None,
-        **stream_fields: Any,
+        *,
+        commands_sent: int | None = None,
+        duration_s: float | None = None,
+        **options: Any,
     ) -> None:
         report = RobotStatus(
             robot_id=robot,
@@ -568,9 +579,10 @@ class ZenohTransport:
             message=message,
             details=details,
             replica=self.replica_id,
-            **stream_fields,
+            commands_sent=commands_sent,
+            duration_s=duration_s,
         )
-        self._publish(self.keys.robot_status(robot), "status", report.to_json())
+        self._publish(self.keys.robot_status(robot), "status", report.to_json(), **options)
 
     def _log(self, level: int, **fields: Any) -> None:
         log_line(level, self.replica_id, **fields)
@@ -591,11 +603,14 @@ class _RobotPublisher:
 
     def status(self, stream: CommandStream, status: str, message: str, **extra: Any) -> None:
         transport = self._transport
-        transport._publish_status(stream.robot_id, stream.request_id, status, message, **extra)
+        transport._publish_status(
+            stream.robot_id, stream.request_id, status, message, **extra, **_options(stream)
+        )
 
     def path(self, stream: CommandStream, body: bytes) -> None:
         transport = self._transport
-        transport._publish(transport.keys.robot_path(stream.robot_id), KIND_RESULT, body)
+        key = transport.keys.robot_path(stream.robot_id)
+        transport._publish(key, KIND_RESULT, body, **_options(stream))
 
     def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
         transport = self._transport
@@ -606,10 +621,11 @@ class _RobotPublisher:
         tag = attachment(
             KIND_CMD_VEL, transport.replica_id, request_id=stream.request_id, seq=seq, t=round(t, 6)
         )
-        # express: sent at once, not held for a batch; the period is the point.
-        transport._publish(
-            transport.keys.robot_cmd_vel(stream.robot_id), KIND_CMD_VEL, body, tag, express=True
-        )
+        # Realtime: express, sent at once rather than held for a batch (the period is the
+        # point). As fast as possible: batched, and waiting for a slow receiver.
+        options = _options(stream) if stream.lossless else {"express": True}
+        key = transport.keys.robot_cmd_vel(stream.robot_id)
+        transport._publish(key, KIND_CMD_VEL, body, tag, **options)
 
     def zero(self, robot_id: str, request_id: str | None = None) -> None:
         transport = self._transport
@@ -617,3 +633,8 @@ class _RobotPublisher:
         tag = attachment(KIND_CMD_VEL, transport.replica_id, **fields)
         key = transport.keys.robot_cmd_vel(robot_id)
         transport._publish(key, KIND_CMD_VEL, codec.encode(Twist()), tag)
+
+
+def _options(stream: CommandStream) -> dict[str, Any]:
+    """Put options of a stream's messages: a lossless stream blocks, never drops."""
+    return {"congestion_control": zenoh.CongestionControl.BLOCK} if stream.lossless else {}
