@@ -366,3 +366,81 @@ class Mailbox:
     def close(self) -> None:
         for sub in self._subs:
             sub.undeclare()
+
+
+class RobotTape:
+    """Everything published under ``wayplan/robot/<robot>/*`` (path, status, cmd_vel),
+    in arrival order, from ONE subscriber: zenoh-python runs each subscriber's
+    callbacks on a thread of its own, so only one subscriber sees the order sent."""
+
+    def __init__(self, session: zenoh.Session, robot: str) -> None:
+        self.robot = robot
+        self.items: list[dict[str, Any]] = []
+        self._changed = threading.Condition()
+        self._sub = session.declare_subscriber(f"wayplan/robot/{robot}/*", self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        suffix = str(sample.key_expr).rsplit("/", 1)[1]
+        if suffix not in ("path", "status", "cmd_vel"):
+            return
+        fields = parse_attachment(sample.attachment.to_bytes() if sample.attachment else None)
+        body = json.loads(sample.payload.to_bytes())
+        with self._changed:
+            self.items.append(
+                {"key": suffix, "fields": fields, "body": body, "at": time.monotonic()}
+            )
+            self._changed.notify_all()
+
+    def wait(self, predicate: Callable[[list[dict[str, Any]]], bool], timeout_s: float) -> bool:
+        with self._changed:
+            return self._changed.wait_for(lambda: predicate(self.items), timeout_s)
+
+    def wait_final(self, request_id: str, timeout_s: float = 20.0) -> dict[str, Any]:
+        """The body of ``request_id``'s final status (AssertionError if none in time)."""
+        if not self.wait(lambda items: self.final(request_id) is not None, timeout_s):
+            raise AssertionError(f"no final status for {request_id}: {self.summary()}")
+        final = self.final(request_id)
+        assert final is not None
+        return final
+
+    def final(self, request_id: str) -> dict[str, Any] | None:
+        for item in self.snapshot():
+            body = item["body"]
+            if item["key"] != "status" or body["request_id"] != request_id:
+                continue
+            if body["status"] != "ACCEPTED":
+                return body
+        return None
+
+    def commands(self, request_id: str) -> list[dict[str, Any]]:
+        """The cmd_vel items of ``request_id`` (seq None: the zero Twist of a stop)."""
+        return [
+            item
+            for item in self.snapshot()
+            if item["key"] == "cmd_vel" and item["fields"].get("request_id") == request_id
+        ]
+
+    def of(self, request_id: str) -> list[dict[str, Any]]:
+        """Every item of ``request_id``, in order."""
+        out = []
+        for item in self.snapshot():
+            rid = item["fields"].get("request_id") if item["key"] == "cmd_vel" else None
+            if item["key"] != "cmd_vel":
+                rid = item["body"].get("request_id")
+            if rid == request_id:
+                out.append(item)
+        return out
+
+    def snapshot(self) -> list[dict[str, Any]]:
+        with self._changed:
+            return list(self.items)
+
+    def summary(self) -> list[str]:
+        return [
+            f"{i['key']}:{i['body'].get('status', i['fields'].get('seq', ''))}"
+            for i in self.snapshot()[-12:]
+        ]
+
+    def close(self) -> None:
+        with contextlib.suppress(zenoh.ZError):
+            self._sub.undeclare()
