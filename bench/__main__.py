@@ -8,6 +8,7 @@
     python -m bench render [--repeat N]
     python -m bench potential [--repeat N] [--max-iterations K]
     python -m bench step [--quick] [--json OUT] [--no-load]
+    python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P] [--no-streams]
 
 Run from the repository root with the service on the path, e.g.
 ``PYTHONPATH=service:clients:. python -m bench``. Each group is ``main(argv)`` of its
@@ -27,6 +28,7 @@ GROUPS = {
     "render": "bench.render_bench",
     "potential": "bench.potential_bench",
     "step": "bench.step_bench",
+    "stream": "bench.stream_bench",
 }
 DEFAULT = "planners"
 

@@ -28,6 +28,7 @@ class Recorder:
     def __init__(self) -> None:
         self.out: list[tuple] = []
         self.finals = threading.Semaphore(0)
+        self.channels = 0  # open cmd_vel channels
 
     def status(self, stream: CommandStream, status: str, message: str, **extra: Any) -> None:
         self.out.append(("status", stream.request_id, status, extra))
@@ -37,8 +38,16 @@ class Recorder:
     def path(self, stream: CommandStream, body: bytes) -> None:
         self.out.append(("path", stream.request_id))
 
+    def open_commands(self, stream: CommandStream) -> str:
+        self.channels += 1
+        return f"channel of {stream.request_id}"
+
     def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
+        assert stream.channel == f"channel of {stream.request_id}"
         self.out.append(("command", stream.request_id, seq))
+
+    def close_commands(self, stream: CommandStream) -> None:
+        self.channels -= 1
 
     def zero(self, robot_id: str, request_id: str | None = None) -> None:
         self.out.append(("zero", request_id))
@@ -161,4 +170,4 @@ def test_one_scheduler_thread_runs_many_streams_to_their_end() -> None:
     for i in range(20):
         sent = [o[2] for o in out.out if o[0] == "command" and o[1] == f"s{i}"]
         assert sent == list(range(5 + i))
-    assert len(book) == 0 and len(scheduler) == 0
+    assert len(book) == 0 and len(scheduler) == 0 and out.channels == 0

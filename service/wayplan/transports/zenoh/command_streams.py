@@ -56,8 +56,14 @@ class StreamOutput(Protocol):
     def path(self, stream: CommandStream, body: bytes) -> None:
         """The encoded ``PlanResult`` on the robot's path key."""
 
+    def open_commands(self, stream: CommandStream) -> Any:
+        """Ready the stream's cmd_vel channel (kept in ``stream.channel``)."""
+
     def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
-        """One Twist on the robot's cmd_vel key."""
+        """One Twist on the robot's cmd_vel key, through ``stream.channel``."""
+
+    def close_commands(self, stream: CommandStream) -> None:
+        """The stream is done with its cmd_vel channel."""
 
     def zero(self, robot_id: str, request_id: str | None = None) -> None:
         """A zero Twist on the robot's cmd_vel key (``request_id``: the stream it ends)."""
@@ -99,6 +105,7 @@ class CommandStream:
         self._final_message = ""
         self._first_sent: float | None = None
         self._last_sent: float | None = None
+        self.channel: Any = None  # the output's per-stream cmd_vel channel
 
     # --------------------------------------------------------- the worker
 
@@ -161,6 +168,7 @@ class CommandStream:
                 return None
             self.phase = Phase.STREAMING
             self._commands = commands
+            self.channel = self._output.open_commands(self)
             self._final_status, self._final_message = final_status, final_message
             self._t0 = time.monotonic()
             return self._t0
@@ -243,6 +251,9 @@ class CommandStream:
         if self._asks_commands:
             extra.update(commands_sent=self._next, duration_s=self.duration_s)
         self._output.status(self, str(status), message, **extra)
+        if self.channel is not None:
+            self._output.close_commands(self)
+            self.channel = None
         self.phase = Phase.DONE
         self.cancel.set()
         self._book.release(self)

@@ -15,6 +15,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -593,6 +594,12 @@ class ZenohTransport:
 _MAX_STOP_BYTES = 1024
 
 
+@dataclass(frozen=True, slots=True)
+class _CommandChannel:
+    publisher: zenoh.Publisher
+    prefix: str  # kind=cmd_vel;replica=...;request_id=...
+
+
 class _RobotPublisher:
     """How a robot's :class:`CommandStream` publishes, on the transport's session."""
 
@@ -612,20 +619,38 @@ class _RobotPublisher:
         key = transport.keys.robot_path(stream.robot_id)
         transport._publish(key, KIND_RESULT, body, **_options(stream))
 
-    def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
+    def open_commands(self, stream: CommandStream) -> _CommandChannel | None:
+        """A publisher on the robot's cmd_vel key (a third of a ``session.put`` per
+        message) and the attachment's fixed part."""
         transport = self._transport
+        session = transport._session
+        if session is None:
+            return None
+        # Realtime: express, sent at once rather than held for a batch (the period is the
+        # point). As fast as possible: batched, and waiting for a slow receiver.
+        options = _options(stream) if stream.lossless else {"express": True}
+        try:
+            publisher = session.declare_publisher(
+                transport.keys.robot_cmd_vel(stream.robot_id), encoding=JSON, **options
+            )
+        except zenoh.ZError:
+            return None  # the session is closing
+        prefix = attachment(KIND_CMD_VEL, transport.replica_id, request_id=stream.request_id)
+        return _CommandChannel(publisher, prefix.decode())
+
+    def command(self, stream: CommandStream, seq: int, t: float, v: float, w: float) -> None:
+        channel = stream.channel
+        if channel is None:
+            return
         # The Twist as codec.encode(Twist) writes it, without a model per command.
         body = (
             f'{{"linear":{{"x":{v!r},"y":0.0,"z":0.0}},"angular":{{"x":0.0,"y":0.0,"z":{w!r}}}}}'
         ).encode()
-        tag = attachment(
-            KIND_CMD_VEL, transport.replica_id, request_id=stream.request_id, seq=seq, t=round(t, 6)
-        )
-        # Realtime: express, sent at once rather than held for a batch (the period is the
-        # point). As fast as possible: batched, and waiting for a slow receiver.
-        options = _options(stream) if stream.lossless else {"express": True}
-        key = transport.keys.robot_cmd_vel(stream.robot_id)
-        transport._publish(key, KIND_CMD_VEL, body, tag, **options)
+        tag = f"{channel.prefix};seq={seq};t={round(t, 6)!r}".encode()
+        quietly(channel.publisher.put, body, attachment=tag)
+
+    def close_commands(self, stream: CommandStream) -> None:
+        quietly(stream.channel.publisher.undeclare)
 
     def zero(self, robot_id: str, request_id: str | None = None) -> None:
         transport = self._transport
