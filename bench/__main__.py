@@ -8,7 +8,8 @@
     python -m bench render [--repeat N]
     python -m bench potential [--repeat N] [--max-iterations K]
     python -m bench step [--quick] [--json OUT] [--no-load]
-    python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P] [--no-streams]
+    python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P] [--path-m M]
+                           [--plan-nice N] [--no-streams]
 
 Run from the repository root with the service on the path, e.g.
 ``PYTHONPATH=service:clients:. python -m bench``. Each group is ``main(argv)`` of its

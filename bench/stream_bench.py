@@ -2,7 +2,7 @@
 cost a plan.
 
     python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P]
-                           [--path-m M] [--no-streams]
+                           [--path-m M] [--plan-nice N] [--no-streams]
     PYTHONPATH=service:clients:. python -m bench.stream_bench ...
 
 Two parts, in one run:
@@ -66,11 +66,12 @@ LIMITS = {"max_linear_speed": 0.5, "max_angular_speed": 1.5}
 # ------------------------------------------------------- commands: the cost
 
 
-def commands_cost(repeat: int) -> dict[str, Any]:
-    """``Engine.plan`` on a ~50 m path with and without commands, alternated."""
+def commands_cost(repeat: int, size: int = LONG_PATH_MAP) -> dict[str, Any]:
+    """``Engine.plan`` on a ~50 m path (office``size``) with and without commands,
+    alternated."""
     engine = Engine(WayplanSettings(zenoh_enabled=False))
     engine.warmup()
-    bm = maps.office_map(LONG_PATH_MAP)
+    bm = maps.office_map(size)
     plain = PlanRequest.model_validate(maps.plan_request(bm))
     asked = PlanRequest.model_validate(
         maps.plan_request(bm, commands={"rate_hz": RATE_HZ, **LIMITS})
@@ -89,7 +90,7 @@ def commands_cost(repeat: int) -> dict[str, Any]:
     commands = result.commands
     assert commands is not None
     return {
-        "map": f"office{LONG_PATH_MAP}",
+        "map": f"office{size}",
         "status": result.status.value,
         "path_m": result.length_m,
         "commands": len(commands.commands_array),
@@ -192,9 +193,11 @@ def robot_child() -> None:
 class ReplicaServer(ChildServer):
     """``wayplan serve --no-http`` on a free loopback endpoint, ready once its token shows."""
 
-    def __init__(self) -> None:
+    def __init__(self, plan_nice: int | None = None) -> None:
         self.endpoint = free_endpoint()
         env = {**zenoh_env(self.endpoint), "WAYPLAN_WORKERS": "2", "WAYPLAN_QUEUE_LENGTH": "256"}
+        if plan_nice is not None:
+            env["WAYPLAN_PLAN_WORKER_NICE"] = str(plan_nice)
         super().__init__(["--no-http"], env)
 
     def cpu_s(self) -> float:
@@ -218,13 +221,15 @@ def probe_plans(session: zenoh.Session, body: bytes, count: int) -> list[float]:
     return times
 
 
-def streams(robots: int, processes: int, path_m: float, probes: int) -> dict[str, Any]:
+def streams(
+    robots: int, processes: int, path_m: float, probes: int, plan_nice: int | None = None
+) -> dict[str, Any]:
     """N realtime robot streams against one replica; jitter at the receivers, plans meanwhile."""
     groups = [[f"bench-p{p}-{i}" for i in range(p, robots, processes)] for p in range(processes)]
     everyone = sorted(robot for group in groups for robot in group)
     start_at = {robot: i * STAGGER_S / robots for i, robot in enumerate(everyone)}
     expected_s = path_m / LIMITS["max_linear_speed"] + 5.0
-    with TemporaryDirectory() as tmp, ReplicaServer() as server:
+    with TemporaryDirectory() as tmp, ReplicaServer(plan_nice) as server:
         session = zenoh.open(client_config([server.endpoint]))
         children: list[subprocess.Popen] = []
         try:
@@ -304,9 +309,18 @@ def summarise(
         "jitter_p50_ms": percentile(jitter_ms, 0.50) if jitter_ms else None,
         "jitter_p99_ms": percentile(jitter_ms, 0.99) if jitter_ms else None,
         "jitter_max_ms": max(jitter_ms) if jitter_ms else None,
-        "plan_idle_ms": {"p50": percentile(idle, 0.5), "p99": percentile(idle, 0.99)},
-        "plan_loaded_ms": {"p50": percentile(loaded, 0.5), "p99": percentile(loaded, 0.99)},
+        "plan_idle_ms": _spread(idle),
+        "plan_loaded_ms": _spread(loaded),
         "service_cpu_share": cpu_share,
+    }
+
+
+def _spread(values: list[float]) -> dict[str, float]:
+    return {
+        "p50": percentile(values, 0.5),
+        "p90": percentile(values, 0.9),
+        "p99": percentile(values, 0.99),
+        "count": len(values),
     }
 
 
@@ -321,7 +335,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     if not args.no_streams:
         path_m = args.path_m if args.path_m is not None else (4.0 if args.quick else 8.0)
-        report["streams"] = streams(args.robots, args.processes, path_m, 10 if args.quick else 30)
+        report["streams"] = streams(
+            args.robots, args.processes, path_m, 10 if args.quick else 30, args.plan_nice
+        )
     report["load_average_end"] = os.getloadavg()
     report["targets"] = [t.as_json() for t in targets(report)]
     return report
@@ -382,8 +398,8 @@ def print_report(report: dict[str, Any]) -> None:
             ("jitter p50 ms", ms(stream["jitter_p50_ms"])),
             ("jitter p99 ms", ms(stream["jitter_p99_ms"])),
             ("jitter max ms", ms(stream["jitter_max_ms"])),
-            ("plan p50 / p99 ms, idle", _pair(stream["plan_idle_ms"])),
-            ("plan p50 / p99 ms, while streaming", _pair(stream["plan_loaded_ms"])),
+            ("plan p50 / p90 / p99 ms, idle", _three(stream["plan_idle_ms"])),
+            ("plan p50 / p90 / p99 ms, while streaming", _three(stream["plan_loaded_ms"])),
             ("service CPU while streaming", f"{100 * stream['service_cpu_share']:.0f} %"),
         ):
             table.add(name, value)
@@ -392,8 +408,12 @@ def print_report(report: dict[str, Any]) -> None:
     print(render_text(targets_table(targets(report))))
 
 
-def _pair(figures: dict[str, Any], a: str = "p50", b: str = "p99", fmt: Any = ms) -> str:
+def _pair(figures: dict[str, Any], a: str, b: str, fmt: Any) -> str:
     return f"{fmt(figures[a])} / {fmt(figures[b])}"
+
+
+def _three(figures: dict[str, float]) -> str:
+    return " / ".join(ms(figures[q]) for q in ("p50", "p90", "p99"))
 
 
 def _flags(parser: argparse.ArgumentParser) -> None:
@@ -403,6 +423,9 @@ def _flags(parser: argparse.ArgumentParser) -> None:
         "--path-m", type=float, default=None, help="each robot's corridor (8 m; 4 m --quick)"
     )
     parser.add_argument("--no-streams", action="store_true", help="only the commands' cost")
+    parser.add_argument(
+        "--plan-nice", type=int, default=None, help="the replica's WAYPLAN_PLAN_WORKER_NICE"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -174,3 +174,25 @@ def test_the_step_group_times_real_ticks_in_process_and_over_http(engine: Engine
     (target,) = step_bench.targets([http_row], overhead)
     assert target.verdict.startswith("PASS")
     assert len(ticks.decoded[0].scan.ranges) == step_bench.BEAMS
+
+
+def test_the_stream_group_runs_a_few_robots_against_a_child_replica() -> None:
+    from bench import stream_bench
+    from bench.tables import render_text
+    from bench.targets import targets_table
+
+    report = {
+        "cpus": 2,
+        "load_average_start": (0.0, 0.0, 0.0),
+        "load_average_end": (0.0, 0.0, 0.0),
+        "commands": stream_bench.commands_cost(1, size=200),
+        "streams": stream_bench.streams(robots=3, processes=1, path_m=1.0, probes=2),
+    }
+    assert report["commands"]["status"] == "SUCCEEDED" and report["commands"]["commands"] > 0
+    streams = report["streams"]
+    assert streams["statuses"] == {"SUCCEEDED": 3}
+    assert streams["commands_received"] == streams["commands_sent"] > 3 * 20
+    assert streams["intervals"] == streams["commands_received"] - 3
+    assert len(stream_bench.targets(report)) == 2
+    render_text(targets_table(stream_bench.targets(report)))
+    stream_bench.print_report(report)
