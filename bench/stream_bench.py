@@ -193,12 +193,25 @@ def robot_child() -> None:
 class ReplicaServer(ChildServer):
     """``wayplan serve --no-http`` on a free loopback endpoint, ready once its token shows."""
 
-    def __init__(self, plan_nice: int | None = None) -> None:
+    def __init__(self, log: Path, plan_nice: int | None = None) -> None:
         self.endpoint = free_endpoint()
+        self.log = log
         env = {**zenoh_env(self.endpoint), "WAYPLAN_WORKERS": "2", "WAYPLAN_QUEUE_LENGTH": "256"}
         if plan_nice is not None:
             env["WAYPLAN_PLAN_WORKER_NICE"] = str(plan_nice)
-        super().__init__(["--no-http"], env)
+        env["WAYPLAN_LOG_FORMAT"] = "json"
+        super().__init__(["--no-http"], env, log)
+
+    def scheduler_lateness(self) -> dict[str, float] | None:
+        """The paced scheduler's lateness, from the line the replica logs as it stops."""
+        for line in self.log.read_text(errors="replace").splitlines():
+            if '"command_scheduler"' in line:
+                fields = json.loads(line[line.index("{") :])
+                return {
+                    key: fields[key]
+                    for key in ("fired", "late_p50_ms", "late_p99_ms", "late_max_ms")
+                }
+        return None
 
     def cpu_s(self) -> float:
         """User + system CPU seconds of the child so far (Linux /proc)."""
@@ -226,55 +239,65 @@ def streams(
 ) -> dict[str, Any]:
     """N realtime robot streams against one replica; jitter at the receivers, plans meanwhile."""
     groups = [[f"bench-p{p}-{i}" for i in range(p, robots, processes)] for p in range(processes)]
+    with TemporaryDirectory() as tmp:
+        server = ReplicaServer(Path(tmp) / "replica.log", plan_nice)
+        with server:
+            summary = _drive_robots(server, Path(tmp), groups, path_m, probes)
+        summary["service_lateness"] = server.scheduler_lateness()  # logged as it stopped
+    return summary
+
+
+def _drive_robots(
+    server: ReplicaServer, tmp: Path, groups: list[list[str]], path_m: float, probes: int
+) -> dict[str, Any]:
     everyone = sorted(robot for group in groups for robot in group)
-    start_at = {robot: i * STAGGER_S / robots for i, robot in enumerate(everyone)}
+    start_at = {robot: i * STAGGER_S / len(everyone) for i, robot in enumerate(everyone)}
     expected_s = path_m / LIMITS["max_linear_speed"] + 5.0
-    with TemporaryDirectory() as tmp, ReplicaServer(plan_nice) as server:
-        session = zenoh.open(client_config([server.endpoint]))
-        children: list[subprocess.Popen] = []
-        try:
-            if not wait_for_token(session, REPLICA, 120.0):
-                raise RuntimeError("the replica did not come up in 120 s")
-            body = plan_probe_body()
-            probe_plans(session, body, 3)  # warm
-            idle = probe_plans(session, body, probes)
-            begin = time.monotonic() + 3.0  # the children's sessions are up by then
-            outs = []
-            for p, group in enumerate(groups):
-                out = Path(tmp) / f"robots-{p}.json"
-                outs.append(out)
-                spec = {
-                    "endpoint": server.endpoint,
-                    "robots": group,
-                    "prefix": f"bench-p{p}-",
-                    "path_m": path_m,
-                    "start_at": [begin + start_at[robot] for robot in group],
-                    "timeout_s": expected_s + STAGGER_S + 60.0,
-                    "out": str(out),
-                }
-                children.append(
-                    subprocess.Popen(
-                        [sys.executable, "-c", _ROBOT_CHILD, json.dumps(spec)], env=child_env()
-                    )
+    session = zenoh.open(client_config([server.endpoint]))
+    children: list[subprocess.Popen] = []
+    try:
+        if not wait_for_token(session, REPLICA, 120.0):
+            raise RuntimeError("the replica did not come up in 120 s")
+        body = plan_probe_body()
+        probe_plans(session, body, 3)  # warm
+        idle = probe_plans(session, body, probes)
+        begin = time.monotonic() + 3.0  # the children's sessions are up by then
+        outs = []
+        for p, group in enumerate(groups):
+            out = tmp / f"robots-{p}.json"
+            outs.append(out)
+            spec = {
+                "endpoint": server.endpoint,
+                "robots": group,
+                "prefix": f"bench-p{p}-",
+                "path_m": path_m,
+                "start_at": [begin + start_at[robot] for robot in group],
+                "timeout_s": expected_s + STAGGER_S + 60.0,
+                "out": str(out),
+            }
+            children.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", _ROBOT_CHILD, json.dumps(spec)], env=child_env()
                 )
-            # Every stream runs from begin + STAGGER_S until about begin + path time.
-            time.sleep(max(0.0, begin + STAGGER_S + 1.0 - time.monotonic()))
-            cpu0, wall0 = server.cpu_s(), time.monotonic()
-            loaded = probe_plans(session, body, probes)
-            window_end = begin + path_m / LIMITS["max_linear_speed"] - 1.0
-            time.sleep(max(0.0, window_end - time.monotonic()))
-            cpu_share = (server.cpu_s() - cpu0) / max(1e-9, time.monotonic() - wall0)
-            for child in children:
-                if child.wait(timeout=expected_s + STAGGER_S + 120.0) != 0:
-                    raise RuntimeError("a robot process failed")
-        finally:
-            for child in children:
-                if child.poll() is None:
-                    child.kill()
-                    child.wait(timeout=10)
-            session.close()
-        results = [json.loads(out.read_text()) for out in outs]
-    return summarise(results, robots, idle, loaded, cpu_share)
+            )
+        # Every stream runs from begin + STAGGER_S until about begin + path time.
+        time.sleep(max(0.0, begin + STAGGER_S + 1.0 - time.monotonic()))
+        cpu0, wall0 = server.cpu_s(), time.monotonic()
+        loaded = probe_plans(session, body, probes)
+        window_end = begin + path_m / LIMITS["max_linear_speed"] - 1.0
+        time.sleep(max(0.0, window_end - time.monotonic()))
+        cpu_share = (server.cpu_s() - cpu0) / max(1e-9, time.monotonic() - wall0)
+        for child in children:
+            if child.wait(timeout=expected_s + STAGGER_S + 120.0) != 0:
+                raise RuntimeError("a robot process failed")
+    finally:
+        for child in children:
+            if child.poll() is None:
+                child.kill()
+                child.wait(timeout=10)
+        session.close()
+    results = [json.loads(out.read_text()) for out in outs]
+    return summarise(results, len(everyone), idle, loaded, cpu_share)
 
 
 def summarise(
@@ -401,6 +424,7 @@ def print_report(report: dict[str, Any]) -> None:
             ("plan p50 / p90 / p99 ms, idle", _three(stream["plan_idle_ms"])),
             ("plan p50 / p90 / p99 ms, while streaming", _three(stream["plan_loaded_ms"])),
             ("service CPU while streaming", f"{100 * stream['service_cpu_share']:.0f} %"),
+            ("service: scheduler late p50 / p99 / max ms", _lateness(stream)),
         ):
             table.add(name, value)
         print(render_text(table))
@@ -410,6 +434,13 @@ def print_report(report: dict[str, Any]) -> None:
 
 def _pair(figures: dict[str, Any], a: str, b: str, fmt: Any) -> str:
     return f"{fmt(figures[a])} / {fmt(figures[b])}"
+
+
+def _lateness(stream: dict[str, Any]) -> str:
+    late = stream.get("service_lateness")
+    if not late:
+        return "-"
+    return " / ".join(f"{late[k]:.1f}" for k in ("late_p50_ms", "late_p99_ms", "late_max_ms"))
 
 
 def _three(figures: dict[str, float]) -> str:

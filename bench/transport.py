@@ -172,12 +172,15 @@ class ChildServer:
     """``python -m wayplan serve ARGS`` in a child process (its own GIL), with this
     checkout on its path; SIGTERM by its pid on exit, then SIGKILL if it lingers."""
 
-    def __init__(self, args: Sequence[str], env: dict[str, str]) -> None:
+    def __init__(self, args: Sequence[str], env: dict[str, str], log: Path | None = None) -> None:
+        """``log``: a file for the child's output (its log lines), else none is kept."""
+        self._log = log.open("wb") if log is not None else None
+        output = self._log if self._log is not None else subprocess.DEVNULL
         self.process = subprocess.Popen(
             [sys.executable, "-m", "wayplan", "serve", *args],
             env=child_env(env),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            stdout=output,
+            stderr=output,
         )
 
     def wait_ready(self, is_ready: Callable[[], bool], timeout_s: float = 120.0) -> None:
@@ -198,6 +201,8 @@ class ChildServer:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait(timeout=5)
+        if self._log is not None:
+            self._log.close()
 
     def __enter__(self) -> ChildServer:
         return self

@@ -193,6 +193,7 @@ def test_the_stream_group_runs_a_few_robots_against_a_child_replica() -> None:
     assert streams["statuses"] == {"SUCCEEDED": 3}
     assert streams["commands_received"] == streams["commands_sent"] > 3 * 20
     assert streams["intervals"] == streams["commands_received"] - 3
+    assert streams["service_lateness"]["fired"] > 0  # one firing may send several commands
     assert len(stream_bench.targets(report)) == 2
     render_text(targets_table(stream_bench.targets(report)))
     stream_bench.print_report(report)

@@ -14,6 +14,7 @@ from wayplan.transports.zenoh.command_streams import (
     BATCH,
     CommandScheduler,
     CommandStream,
+    Lateness,
     Phase,
     StreamBook,
 )
@@ -171,3 +172,21 @@ def test_one_scheduler_thread_runs_many_streams_to_their_end() -> None:
         sent = [o[2] for o in out.out if o[0] == "command" and o[1] == f"s{i}"]
         assert sent == list(range(5 + i))
     assert len(book) == 0 and len(scheduler) == 0 and out.channels == 0
+
+
+def test_lateness_quantiles_come_from_its_buckets() -> None:
+    late = Lateness()
+    assert late.summary() == {
+        "fired": 0,
+        "late_p50_ms": 0.0,
+        "late_p99_ms": 0.0,
+        "late_max_ms": 0.0,
+    }
+    for ms in [0.05] * 98 + [3.0, 500.0]:
+        late.add(ms / 1000.0)
+    late.add(-0.001)  # early (a wake-up before its time) counts as on time
+    summary = late.summary()
+    assert summary["fired"] == 101
+    assert summary["late_p50_ms"] == 0.1  # the first bucket's upper edge
+    assert summary["late_p99_ms"] == 3.1
+    assert summary["late_max_ms"] == 200.1  # the overflow bucket: 200 ms or later

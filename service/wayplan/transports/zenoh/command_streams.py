@@ -327,16 +327,50 @@ class StreamBook:
             return len(self._current)
 
 
+class Lateness:
+    """How late the scheduler fired, in 0.1 ms buckets up to 200 ms (O(1) per firing)."""
+
+    BUCKET_S = 1e-4
+    BUCKETS = 2000
+
+    def __init__(self) -> None:
+        self.counts = [0] * (self.BUCKETS + 1)  # the last bucket: 200 ms or later
+        self.fired = 0
+
+    def add(self, late_s: float) -> None:
+        self.counts[min(self.BUCKETS, max(0, int(late_s / self.BUCKET_S)))] += 1
+        self.fired += 1
+
+    def quantile_ms(self, q: float) -> float:
+        """The upper edge of the bucket holding quantile ``q`` (0 with no firing)."""
+        rank, seen = q * self.fired, 0
+        for bucket, count in enumerate(self.counts):
+            seen += count
+            if count and seen >= rank:
+                return round((bucket + 1) * self.BUCKET_S * 1000.0, 1)
+        return 0.0
+
+    def summary(self) -> dict[str, float]:
+        return {
+            "fired": self.fired,
+            "late_p50_ms": self.quantile_ms(0.5),
+            "late_p99_ms": self.quantile_ms(0.99),
+            "late_max_ms": self.quantile_ms(1.0),
+        }
+
+
 class CommandScheduler:
-    """One thread that fires every streaming :class:`CommandStream` when it is due."""
+    """One thread that fires every streaming :class:`CommandStream` when it is due;
+    ``lateness`` says how far behind (logged at shutdown)."""
 
     def __init__(self, name: str = "wayplan-cmd-vel") -> None:
+        self.name = name
         self._heap: list[tuple[float, int, CommandStream]] = []
         self._order = itertools.count()  # ties in due time: first added, first fired
         self._changed = threading.Condition()
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-        self.late_s_max = 0.0  # the latest any firing was behind its due time
+        self.lateness = Lateness()
 
     def start(self) -> None:
         self._thread.start()
@@ -375,7 +409,7 @@ class CommandScheduler:
                     return
                 due, _, stream = heapq.heappop(heap)
             now = time.monotonic()
-            self.late_s_max = max(self.late_s_max, now - due)
+            self.lateness.add(now - due)
             try:
                 following = stream.fire(now)
             except Exception:  # a bug: end this stream, keep pacing the others

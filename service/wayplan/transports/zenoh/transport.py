@@ -192,6 +192,13 @@ class ZenohTransport:
             log.info("zenoh shutdown: ended %d robot command stream(s)", ended)
         self._paced.close()
         self._bulk.close()
+        if self._paced.lateness.fired:
+            log_line(
+                logging.INFO,
+                self.replica_id,
+                event="command_scheduler",
+                **self._paced.lateness.summary(),
+            )
         if self._own_step_pool:
             self.step_pool.shutdown(wait=False)
         if self._token is not None:
