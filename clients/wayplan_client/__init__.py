@@ -9,6 +9,10 @@ service's own result models and raise :class:`WayplanError` for an error reply::
         result = client.plan(map={"kind": "builtin", "name": "demo"},
                              start={"x": 0.5, "y": 0.5}, goal={"x": 9.0, "y": 1.0})
 
+``ZenohClient.drive(robot_id, request)`` (and ``drive_async``) iterates a robot's
+command stream on its robot channel: the path, each ``StreamCommand``, the final
+``RobotStatus`` (``docs/zenoh.md``, "Command streams").
+
 The transport classes are imported on first use, so ``HttpClient`` users never load
 Zenoh and ``ZenohClient`` users never load httpx.
 """

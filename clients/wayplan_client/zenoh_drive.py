@@ -349,7 +349,7 @@ class AsyncRobotDrive(_RobotDrive):
                     TIMEOUT, f"nothing for robot {self.robot_id} in {self.timeout_s:g} s"
                 ) from None
             try:
-                if raw[0] == "lost":  # re-requesting sleeps: not on the loop
+                if raw[0] in ("lost", "status"):  # a status may re-request, which sleeps
                     item = await asyncio.to_thread(self._handle, raw)
                 else:
                     item = self._handle(raw)

@@ -2,6 +2,8 @@
 
 - :mod:`.transport`: ``ZenohTransport``, the session and its handlers (decode → engine
   on the pool → reply), nothing else;
+- :mod:`.command_streams`: robot command streams (supersede, stop, heartbeat) and the
+  scheduler thread that paces their ``cmd_vel``, holding no plan worker;
 - :mod:`.jobs`: the work in flight, its admission to the pool and its shutdown;
 - :mod:`.payloads`, :mod:`.logs`: payload encodings, log lines, calls that may fail;
 - :mod:`.config`: the ``zenoh.Config`` built from the settings;
