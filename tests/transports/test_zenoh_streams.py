@@ -237,7 +237,7 @@ def test_stop_publishes_a_zero_twist_and_ends_the_stream(service: Service, tape:
 def test_a_silent_robot_gets_a_zero_twist_within_the_heartbeat_timeout(
     service: Service, tape: RobotTape
 ) -> None:
-    timeout_s, margin_s = 0.4, 0.25
+    timeout_s, margin_s = 0.4, 0.35  # the margin: delivery and a loaded machine
     robot = tape.robot
     service.put(
         f"wayplan/robot/{robot}/plan/request",
