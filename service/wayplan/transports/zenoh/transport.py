@@ -620,6 +620,17 @@ class _RobotPublisher:
         transport._publish_status(
             stream.robot_id, stream.request_id, status, message, **extra, **_options(stream)
         )
+        if "commands_sent" in extra:  # a stream's end: one log line, as a request has
+            transport._log(
+                logging.INFO,
+                event="stream_end",
+                robot_id=stream.robot_id,
+                request_id=stream.request_id,
+                status=status,
+                realtime=stream.realtime,
+                commands_sent=extra["commands_sent"],
+                duration_s=extra["duration_s"],
+            )
 
     def path(self, stream: CommandStream, body: bytes) -> None:
         transport = self._transport
