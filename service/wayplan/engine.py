@@ -550,13 +550,7 @@ class Engine:
         warm_every_planner()
         _warm_inflation()
         paths.warm()
-        # The last form compiles the path follower's rollout (plans with commands).
-        for form in (
-            {},
-            {"path_encoding": "base64"},
-            {"path_format": "nav_msgs"},
-            {"commands": {}},
-        ):
+        for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
             self._warm_result(form)
 
     def _warm_result(self, form: dict[str, Any]) -> None:
