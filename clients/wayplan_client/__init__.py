@@ -9,6 +9,10 @@ service's own result models and raise :class:`WayplanError` for an error reply::
         result = client.plan(map={"kind": "builtin", "name": "demo"},
                              start={"x": 0.5, "y": 0.5}, goal={"x": 9.0, "y": 1.0})
 
+``ZenohClient.drive(robot_id, request)`` (and ``drive_async``) iterates a robot's
+command stream on its robot channel: the path, each ``StreamCommand``, the final
+``RobotStatus`` (``docs/zenoh.md``, "Command streams").
+
 The transport classes are imported on first use, so ``HttpClient`` users never load
 Zenoh and ``ZenohClient`` users never load httpx.
 """
@@ -31,12 +35,16 @@ from wayplan_client.errors import PROTOCOL, TIMEOUT, UNAVAILABLE, WayplanError
 if TYPE_CHECKING:
     from wayplan_client.http import AsyncHttpClient, HttpClient, PlanPicture
     from wayplan_client.zenoh import ZenohClient
+    from wayplan_client.zenoh_drive import AsyncRobotDrive, RobotDrive, StreamCommand
 
 _LAZY = {
     "HttpClient": "wayplan_client.http",
     "AsyncHttpClient": "wayplan_client.http",
     "PlanPicture": "wayplan_client.http",
     "ZenohClient": "wayplan_client.zenoh",
+    "RobotDrive": "wayplan_client.zenoh_drive",
+    "AsyncRobotDrive": "wayplan_client.zenoh_drive",
+    "StreamCommand": "wayplan_client.zenoh_drive",
 }
 
 __all__ = [
@@ -45,6 +53,7 @@ __all__ = [
     "UNAVAILABLE",
     "Accepted",
     "AsyncHttpClient",
+    "AsyncRobotDrive",
     "BuiltinMapInfo",
     "HttpClient",
     "PlanPicture",
@@ -52,7 +61,9 @@ __all__ = [
     "PlanResult",
     "PlannerInfo",
     "Progress",
+    "RobotDrive",
     "RobotStatus",
+    "StreamCommand",
     "ValidatePathRequest",
     "ValidatePathResult",
     "WayplanError",
