@@ -10,6 +10,8 @@
     python -m bench step [--quick] [--json OUT] [--no-load]
     python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P] [--path-m M]
                            [--plan-nice N] [--no-streams]
+    python -m bench http-stream [--streams N] [--rate HZ] [--seconds S] [--processes P]
+                                [--json OUT]
 
 Run from the repository root with the service on the path, e.g.
 ``PYTHONPATH=service:clients:. python -m bench``. Each group is ``main(argv)`` of its
@@ -30,6 +32,7 @@ GROUPS = {
     "potential": "bench.potential_bench",
     "step": "bench.step_bench",
     "stream": "bench.stream_bench",
+    "http-stream": "bench.http_stream_bench",
 }
 DEFAULT = "planners"
 

@@ -4,6 +4,7 @@ timing is asserted (performance is measured in bench/, not here)."""
 
 from __future__ import annotations
 
+import asyncio
 import http.client
 import importlib
 import json
@@ -15,6 +16,7 @@ from bench import maps
 from bench.__main__ import GROUPS
 from bench.e2e_bench import EndToEnd, check_reply, long_path_rows, reply_outcome, rows_table
 from bench.http_bench import post_plan
+from bench.http_stream_bench import robot_streams
 from bench.planner_rows import MapRun, map_table
 from bench.planners import Case, make_problem, planner_call
 from bench.tables import Column, Report, Table, render_markdown, render_text
@@ -197,3 +199,9 @@ def test_the_stream_group_runs_a_few_robots_against_a_child_replica() -> None:
     assert len(stream_bench.targets(report)) == 2
     render_text(targets_table(stream_bench.targets(report)))
     stream_bench.print_report(report)
+
+
+def test_a_few_realtime_streams_go_through_the_http_stream_bench() -> None:
+    with BackgroundServer(WayplanSettings(zenoh_enabled=False, workers=1)) as server:
+        intervals = asyncio.run(robot_streams(server.url, 2, 50.0, 0.3))
+    assert len(intervals) >= 4 and all(i > 0 for i in intervals)

@@ -26,6 +26,8 @@ from wayplan.models import (
     PlannerInfo,
     PlanRequest,
     PlanResult,
+    StreamDone,
+    TimedTwist,
     ValidatePathRequest,
     ValidatePathResult,
 )
@@ -64,6 +66,8 @@ __all__ = [
     "RobotDrive",
     "RobotStatus",
     "StreamCommand",
+    "StreamDone",
+    "TimedTwist",
     "ValidatePathRequest",
     "ValidatePathResult",
     "WayplanError",
