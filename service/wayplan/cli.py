@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -134,6 +135,20 @@ def _map_spec(text: str) -> Any:
 
 
 def _plan(args: argparse.Namespace) -> int:
+    # Start-up (numba's typing registries, pydantic's validators) creates a million
+    # long-lived objects; in a process that plans once, the cycle collector walking them
+    # is wasted work: ~0.1 s during the imports and ~0.2 s in the collection at exit.
+    # So it is off for the one plan (its kernels allocate no Python objects), and what
+    # exists afterwards is frozen, out of reach of the collection at exit.
+    gc.disable()
+    try:
+        return _plan_once(args)
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
+def _plan_once(args: argparse.Namespace) -> int:
     # Only what planning needs: the HTTP and Zenoh stacks stay unimported (start-up time).
     from wayplan.engine import Engine
     from wayplan.models import PlanRequest
