@@ -1,4 +1,9 @@
 """Online avoiders: one control step from pose, goal and range scan to a velocity command.
-Each module registers itself; add a module here to add an avoider."""
+Each module registers its avoiders when imported; add a module, with the names it
+registers, to ``MODULES`` to add an avoider (looked up as planners are: ``wayplan.catalogue``)."""
 
-from wayplan.avoiders import bug, potential_field, tangent_bug  # noqa: F401
+MODULES: dict[str, tuple[str, ...]] = {
+    "bug": ("bug1", "bug2"),
+    "potential_field": ("potential_field",),
+    "tangent_bug": ("tangent_bug",),
+}

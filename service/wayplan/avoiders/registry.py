@@ -34,11 +34,7 @@ class AvoiderSpec:
         return parse_options(self.options, raw, f"avoider '{self.name}'")
 
 
-def _load_builtin_avoiders() -> None:
-    import wayplan.avoiders  # noqa: F401
-
-
-_AVOIDERS: Catalogue[AvoiderSpec] = Catalogue("avoider", InvalidAvoider, _load_builtin_avoiders)
+_AVOIDERS: Catalogue[AvoiderSpec] = Catalogue("avoider", InvalidAvoider, "wayplan.avoiders")
 
 
 def register(

@@ -55,12 +55,7 @@ class PlannerSpec:
         return parse_options(self.options, raw, f"planner '{self.name}'")
 
 
-def _load_builtin_planners() -> None:
-    # Importing the package registers every planner module it lists.
-    import wayplan.planners  # noqa: F401
-
-
-_PLANNERS: Catalogue[PlannerSpec] = Catalogue("planner", InvalidPlanner, _load_builtin_planners)
+_PLANNERS: Catalogue[PlannerSpec] = Catalogue("planner", InvalidPlanner, "wayplan.planners")
 
 
 def register(
