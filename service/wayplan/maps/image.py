@@ -15,13 +15,15 @@ import io
 import re
 import struct
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
 
 from wayplan.errors import InvalidMap, MapTooLarge
 from wayplan.maps._common import quote
+
+if TYPE_CHECKING:
+    from PIL import Image
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PGM_MAGICS = {b"P5": False, b"P2": True}  # magic -> plain (ASCII) raster
@@ -209,6 +211,8 @@ def _read_png_header(data: bytes) -> ImageHeader:
 
 
 def _decode_png(data: bytes, header: ImageHeader) -> tuple[np.ndarray, np.ndarray | None]:
+    from PIL import Image, UnidentifiedImageError  # a PGM map does not pay for Pillow
+
     try:
         with Image.open(io.BytesIO(data), formats=["PNG"]) as img:
             img.load()
