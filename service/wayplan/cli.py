@@ -141,6 +141,9 @@ def _plan(args: argparse.Namespace) -> int:
     # So it is off for the one plan (its kernels allocate no Python objects), and what
     # exists afterwards is frozen, out of reach of the collection at exit.
     gc.disable()
+    # Nothing in a plan calls BLAS; numpy's and scipy's OpenBLAS would each start a pool
+    # of worker threads at import (~0.1 s of start-up on 2 cores). A user's value stands.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         return _plan_once(args)
     finally:
