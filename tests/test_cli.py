@@ -4,6 +4,7 @@ map_server YAML, a Moving AI ``.map`` and JSON map files; exit codes 0 (a path),
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import subprocess
@@ -425,6 +426,105 @@ print(json.dumps([before, warmed, loads(engine), result.status]))
     assert after == warmed  # the timed plan loaded nothing more
 
 
+# A request's kernels: (module.kernel -> signatures loaded or compiled) after the warm-up
+# and after the plan, in a fresh process; "cold" plans without warming up first.
+KERNEL_LOADS = r"""
+import base64, json, sys
+from wayplan.engine import Engine
+from wayplan.models import PlanRequest
+from wayplan.settings import WayplanSettings
+
+def loads(engine):
+    return {f"{k.module}.{k.kernel}": k.loaded_from_cache + k.compiled
+            for k in engine.kernel_states() if k.loaded_from_cache + k.compiled}
+
+engine = Engine(WayplanSettings())
+raw, mode = json.loads(sys.argv[1]), sys.argv[2]
+if raw["map"] == "pgm":  # a map_server map, as the CLI sends a YAML and its PGM
+    walls = ((3, 3), (3, 4), (4, 3))
+    pixels = bytes(0 if (x, y) in walls else 254 for y in range(8) for x in range(8))
+    image = base64.b64encode(b"P5 8 8 255\n" + pixels).decode()
+    raw["map"] = {"kind": "map_server", "yaml": "image: m.pgm\nresolution: 0.05\n"
+                  "origin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+                  "image": image}
+request = PlanRequest.model_validate(raw)
+if mode == "warm":
+    engine.warm_up_for(request)
+warmed = loads(engine)
+result = engine.plan(request)
+print(json.dumps([warmed, loads(engine), result.status]))
+"""
+
+
+WARM_UP_CASES = {
+    "pgm": {"map": "pgm", "start": {"cell": [0, 0]}, "goal": {"cell": [7, 7]}},
+    "pgm-radius-smoothed": {
+        "map": "pgm",
+        "start": {"x": 0.02, "y": 0.02},
+        "goal": {"x": 0.37, "y": 0.37, "yaw": 1.0},
+        "planner": "dijkstra",
+        "robot": {"radius": 0.05},
+        "smoothing": "shortcut",
+        "path_encoding": "base64",
+    },
+    "grassfire-resampled": {
+        "map": {"kind": "costmap", "width": 8, "height": 8, "data": [0] * 64},
+        "start": {"cell": [0, 0]},
+        "goal": {"cell": [7, 5]},
+        "planner": "grassfire",
+        "max_segment_m": 0.1,
+        "path_format": "nav_msgs",
+    },
+    "graph-base64-no-positions": {
+        "map": {
+            "kind": "graph",
+            "nodes": {"id": base64.b64encode(np.arange(3, dtype="<i8").tobytes()).decode()},
+            "edges": {"from": [0, 1], "to": [1, 2], "cost": [1.0, 2.0]},
+        },
+        "start": {"node": 0},
+        "goal": {"node": 2},
+    },
+    "graph-rows-positions": {
+        "map": {
+            "kind": "graph",
+            "nodes": [{"id": "a", "x": 0.0, "y": 0.0}, {"id": "b", "x": 1.0, "y": 0.0}],
+            "edges": [{"from": "a", "to": "b", "cost": 1.0}],
+        },
+        "start": {"node": "a"},
+        "goal": {"node": "b"},
+    },
+    "body-disc": {
+        "map": {"kind": "costmap", "width": 20, "height": 20, "data": [0] * 400},
+        "start": {"cell": [2, 2]},
+        "goal": {"cell": [17, 17]},
+        "planner": "multipoint_potential_field",
+        "robot": {"radius": 0.1},
+    },
+}
+# The potential field's descent on the tiny problem meets its obstacle and runs the
+# reachability wavefront, which a descent across this free map never needs.
+DATA_DEPENDENT = {"body-disc"}
+
+
+@pytest.mark.parametrize("case", WARM_UP_CASES)
+def test_the_warm_up_loads_the_kernels_of_the_plan_and_no_others(case: str) -> None:
+    """After ``warm_up_for`` the plan loads no kernel, and the warm-up loaded just what
+    the same plan loads in a process that did not warm up (one whose kernels do not
+    depend on the map: at least those)."""
+    request = json.dumps(WARM_UP_CASES[case])
+    # Once to fill the numba cache: compiling a kernel also compiles the kernels it
+    # calls (and counts them), loading it from the cache does not.
+    run_python(KERNEL_LOADS, request, "cold")
+    warmed, after, status = json.loads(run_python(KERNEL_LOADS, request, "warm").stdout)
+    _, cold, cold_status = json.loads(run_python(KERNEL_LOADS, request, "cold").stdout)
+    assert status == cold_status == "SUCCEEDED"
+    assert after == warmed  # the timed plan loaded nothing more
+    if case in DATA_DEPENDENT:
+        assert cold.items() <= warmed.items()
+    else:
+        assert warmed == cold  # and the warm-up nothing the plan does not use
+
+
 def test_plan_imports_neither_the_web_nor_the_zenoh_stack() -> None:
     program = """
 import json, sys
@@ -439,10 +539,10 @@ print(json.dumps([code, loaded]))
     assert code == 0 and loaded == []
 
 
-def run_python(program: str) -> subprocess.CompletedProcess:
+def run_python(program: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
     proc = subprocess.run(
-        [sys.executable, "-c", program],
+        [sys.executable, "-c", program, *args],
         capture_output=True,
         text=True,
         env=env,

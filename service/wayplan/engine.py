@@ -8,6 +8,7 @@ failures into result statuses.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -508,22 +509,25 @@ class Engine:
 
     def warm_up_for(self, request: PlanRequest) -> None:
         """Do the one-off work of a first ``request`` in a process ahead of it: load the
-        kernels it will run (search, inflation, smoothing, result), generate its builtin
-        map. Its planning time then measures planning alone."""
-        from wayplan.planners.warmup import warm_planner
+        kernels it will run, and no others (map decoding, inflation, search, smoothing,
+        result), generate its builtin map. Its planning time then measures planning
+        alone. (Encoding the reply, ``wayplan.replies``, is the transport's work.)"""
+        from wayplan.planners.warmup import Shape, warm_map_decoding, warm_planner
 
         spec = registry.get(request.planner)
-        kind = "graph" if request.map.kind == "graph" else "grid"
-        warm_planner(spec, spec.parse_options(request.options), kinds=[kind])
+        shape = Shape.of(request)
+        warm_map_decoding(request.map)
         if isinstance(request.map, BuiltinMap):
             maps.builtin.builtin_grid(request.map.name)  # generated once per process
-        if request.robot.radius > 0:
+        if shape.kind == "grid" and shape.radius > 0 and not spec.capabilities.body:
             _warm_inflation()
-        if request.smoothing != "none" or request.max_segment_m is not None:
-            paths.warm()
-        self._warm_result(
-            {"path_encoding": request.path_encoding, "path_format": request.path_format}
-        )
+        options = spec.parse_options(request.options)
+        for problem, output in warm_planner(spec, options, shapes=[shape]):
+            # Built as this request's result will be (smoothing, resampling, path form):
+            # the same result kernels, with the same signatures.
+            result = PlanResult(status=PlanStatus.SUCCEEDED, planner=spec.name)
+            with contextlib.suppress(PlanningFailure):
+                self._fill_path(result, problem, output, request)
 
 
 def _warm_inflation() -> None:

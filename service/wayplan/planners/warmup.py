@@ -13,9 +13,11 @@ import contextlib
 import importlib
 import pkgutil
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pydantic import BaseModel
 
 from wayplan import kernels
 from wayplan.errors import PlanningFailure
@@ -23,46 +25,119 @@ from wayplan.graph import Graph
 from wayplan.grid import Grid
 from wayplan.kernels.b64 import decode_base64
 from wayplan.kernels.lookup import lookup_cells
-from wayplan.models import KernelState
+from wayplan.models import GraphMap, KernelState, MapSpec, PlanRequest
 from wayplan.planners import registry
-from wayplan.planners.base import GraphProblem, GridProblem, Problem, Termination
+from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
 from wayplan.planners.registry import PlannerOptions, PlannerSpec
 
 FOOTPRINT = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2]])
 
 
-def _tiny_problems(kind: str, spec: PlannerSpec) -> list[Problem]:
-    if kind == "graph":
-        graph = Graph.from_edges([0, 1], np.zeros((2, 2)), [(0, 1, 1.0)], directed=False)
-        return [GraphProblem(graph, graph.index_of(0), graph.index_of(1))]
+@dataclass(frozen=True, slots=True)
+class Shape:
+    """What of a request decides which kernels (and signatures) a planner runs: the map
+    kind; a graph's kind of node ids (integers are looked up by compiled code, others in
+    a dict) and whether its nodes have positions (the A* heuristic, the poses); the body
+    a body planner checks (radius, footprint polygon or None)."""
+
+    kind: str
+    int_ids: bool = True
+    positions: bool = True
+    radius: float = 0.0
+    footprint: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, request: PlanRequest) -> Shape:
+        spec, robot = request.map, request.robot
+        if isinstance(spec, GraphMap):
+            # Judged by the first node: positions are given for every node or for none,
+            # and ids mixing integers and strings are rare.
+            nodes = spec.nodes
+            if isinstance(nodes, BaseModel):  # columns
+                first_id, x = nodes.id if isinstance(nodes.id, str) else nodes.id[:1], nodes.x
+                int_ids = isinstance(first_id, str) or _ints(first_id)
+            else:
+                int_ids = _ints([node["id"] for node in nodes[:1]])
+                x = nodes[0].get("x") if nodes else None
+            return cls("graph", int_ids=int_ids, positions=x is not None)
+        return cls("grid", radius=robot.radius, footprint=robot.footprint_array)
+
+
+def _ints(ids: list) -> bool:
+    return all(isinstance(i, int) and not isinstance(i, bool) for i in ids)
+
+
+def _tiny_problem(shape: Shape) -> Problem:
+    if shape.kind == "graph":
+        ids = [0, 1] if shape.int_ids else ["a", "b"]
+        xy = np.zeros((2, 2)) if shape.positions else np.full((2, 2), np.nan)
+        graph = Graph.from_edges(ids, xy, [(0, 1, 1.0)], directed=False)
+        return GraphProblem(graph, graph.index_of(ids[0]), graph.index_of(ids[1]))
     cost = np.zeros((4, 4), dtype=np.uint8)
     cost[1, 1] = 254
     grid = Grid(cost)
-    problems = [GridProblem(grid, grid.traversable(), (0, 0), (3, 3))]
-    if spec.capabilities.body:
-        problems.append(GridProblem(grid, grid.traversable(), (0, 0), (3, 3), footprint=FOOTPRINT))
-    return problems
+    return GridProblem(
+        grid,
+        grid.traversable(),
+        (0, 0),
+        (3, 3),
+        radius=shape.radius,
+        footprint=shape.footprint,
+    )
+
+
+def _shapes(spec: PlannerSpec) -> list[Shape]:
+    """Every shape of request ``spec`` accepts, as far as its kernels go."""
+    shapes = [Shape(kind) for kind in sorted(spec.map_kinds)]
+    if spec.capabilities.body and "grid" in spec.map_kinds:
+        shapes.append(Shape("grid", footprint=FOOTPRINT))
+    return shapes
 
 
 def warm_planner(
     spec: PlannerSpec,
     options: PlannerOptions | None = None,
     *,
-    kinds: Iterable[str] | None = None,
-) -> None:
-    """Load the kernels ``spec`` runs with ``options`` (its defaults if None) on the map
-    ``kinds`` given (every kind it accepts if None)."""
+    shapes: Iterable[Shape] | None = None,
+) -> list[tuple[Problem, PlannerOutput]]:
+    """Load the kernels ``spec`` runs with ``options`` (its defaults if None) on tiny
+    problems of the request ``shapes`` given (every shape it accepts if None). Returns
+    the problems it solved with their outputs, from which a caller can build results
+    (the result kernels)."""
     options = options if options is not None else spec.options()
-    for kind in sorted(spec.map_kinds if kinds is None else spec.map_kinds & set(kinds)):
-        for problem in _tiny_problems(kind, spec):
-            with contextlib.suppress(PlanningFailure):  # compiled all the same
-                spec.solve(problem, options, Termination.after(60_000, 10**9))
+    solved = []
+    for shape in _shapes(spec) if shapes is None else shapes:
+        problem = _tiny_problem(shape)
+        with contextlib.suppress(PlanningFailure):  # compiled all the same
+            solved.append((problem, spec.solve(problem, options, Termination.after(60_000, 10**9))))
+    return solved
+
+
+def _warm_base64() -> None:
+    decode_base64("AAAA")
+
+
+def _warm_occupancy_lookup() -> None:
+    byte = np.zeros(1, dtype=np.uint8)
+    lookup_cells(byte, byte, np.ones(1, dtype=np.uint8), byte.copy())
+
+
+def warm_map_decoding(spec: MapSpec) -> None:
+    """Load the kernels decoding ``spec`` runs: base64 for what it sends as base64 text
+    (an image, raster data, graph columns), the occupancy lookup for occupancy bytes."""
+    texts = [getattr(spec, "image", None), getattr(spec, "data", None)]
+    for side in (getattr(spec, "nodes", None), getattr(spec, "edges", None)):
+        if isinstance(side, BaseModel):  # columns: each a list or base64 text
+            texts.extend(vars(side).values())
+    if any(isinstance(text, str) for text in texts):
+        _warm_base64()
+    if spec.kind in ("occupancy_grid", "ros_occupancy_grid") and isinstance(spec.data, str):
+        _warm_occupancy_lookup()
 
 
 def warm_every_planner() -> None:
-    byte = np.zeros(1, dtype=np.uint8)
-    decode_base64("AAAA")  # map decoding: base64 and the occupancy lookup
-    lookup_cells(byte, byte, np.ones(1, dtype=np.uint8), byte.copy())
+    _warm_base64()  # map decoding: base64 and the occupancy lookup
+    _warm_occupancy_lookup()
     for spec in registry.all_planners():
         warm_planner(spec)
 
