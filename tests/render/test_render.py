@@ -237,6 +237,54 @@ def test_a_returned_field_is_a_heat_map_over_the_reached_cells(tmp_path):
             assert np.abs(pixels[r, c].astype(float) - want).max() <= 2, (x, y)
 
 
+def reference_heat_blend(
+    under: np.ndarray, values: np.ndarray, mask: np.ndarray | None, alpha: float, geometry
+) -> np.ndarray:
+    """The heat map drawn independently: levels in float32 numpy from the range of the
+    shown cells, then Pillow's composite of the palette colours over ``under``."""
+    values = values.astype(np.float32)
+    finite = np.isfinite(values)
+    shown = finite if mask is None else finite & mask
+    if not shown.any():
+        return under
+    low, high = float(values[shown].min()), float(values[shown].max())
+    values = np.where(finite, values, np.float32(low))
+    if high > low:
+        level = np.clip((values - np.float32(low)) * np.float32(255.0 / (high - low)), 0, 255)
+    else:
+        level = np.full(values.shape, 255.0, dtype=np.float32)
+    over = palette.HEAT_TABLE[level.astype(np.uint8)]
+    flip = np.ix_(geometry.rows, geometry.cols)
+    weight = np.uint8(round(alpha * 255))
+    opacity = Image.fromarray((shown.astype(np.uint8) * weight)[flip])
+    return np.array(Image.composite(Image.fromarray(over[flip]), Image.fromarray(under), opacity))
+
+
+@pytest.mark.parametrize(
+    ("shape", "dtype"),
+    [((12, 16), np.float64), ((300, 400), np.int32), ((2500, 90), np.float32)],
+    ids=["scaled-up", "one-to-one", "sampled-down"],
+)
+@pytest.mark.parametrize("masked", [True, False])
+def test_the_heat_map_pass_matches_pillows_composite_of_the_palette(shape, dtype, masked):
+    rng = np.random.default_rng(7)
+    grid = Grid(rng.integers(0, 256, shape).astype(np.uint8))
+    values = (rng.normal(size=shape) * 1e3).astype(dtype)
+    if np.issubdtype(dtype, np.floating):
+        values[rng.random(shape) < 0.05] = np.nan
+        values[rng.random(shape) < 0.05] = -np.inf
+    mask = rng.random(shape) < 0.7 if masked else None
+    geometry = PixelGeometry.fit(grid.width, grid.height)
+    under = render.render(grid, [render.BaseMapLayer()])
+    drawn = render.render(grid, [render.BaseMapLayer(), render.HeatMapLayer(values, mask, 0.37)])
+    np.testing.assert_array_equal(drawn, reference_heat_blend(under, values, mask, 0.37, geometry))
+    one_value = np.full(shape, 5, dtype=dtype)  # no range: every shown cell the top colour
+    drawn = render.render(grid, [render.BaseMapLayer(), render.HeatMapLayer(one_value, mask)])
+    np.testing.assert_array_equal(
+        drawn, reference_heat_blend(under, one_value, mask, 0.6, geometry)
+    )
+
+
 # ---------------------------------------------------- layers from a planner
 
 

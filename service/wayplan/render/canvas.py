@@ -6,10 +6,12 @@ pixels per cell (nearest neighbour, so every cell is a crisp square) until the l
 side reaches ``min_side`` (without passing ``max_side``); maps longer than
 ``max_side`` are sampled down.
 
-Layers draw in two ways, and may mix them: raster (``paint``, ``blend``: per-cell numpy
-arrays in the grid's own row order, mapped to pixels by two vectorised ``take``s) and
-vector (``draw``, a Pillow ``ImageDraw`` in pixel coordinates, with ``cells_to_pixels``
-and ``world_to_pixels`` to place things). The canvas keeps a numpy array and a Pillow
+Layers draw in two ways, and may mix them: raster (``paint``, ``paint_table``,
+``blend``, ``blend_heat``: per-cell numpy arrays in the grid's own row order, mapped to
+pixels by the picture's geometry; all but ``paint`` in one compiled pass over the
+pixels, :mod:`wayplan.kernels.raster`) and vector (``draw``, a Pillow ``ImageDraw`` in
+pixel coordinates, with ``cells_to_pixels`` and ``world_to_pixels`` to place things).
+The canvas keeps a numpy array and a Pillow
 image and copies between them only when a layer switches from one way to the other.
 """
 
@@ -21,6 +23,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from wayplan.grid import Grid
+from wayplan.kernels import raster
 
 MIN_SIDE = 512
 MAX_SIDE = 2048
@@ -120,18 +123,58 @@ class Canvas:
         """Colour the pixels of every cell where ``mask_cells`` (grid order) is true."""
         self.pixels[self.geometry.to_image(mask_cells)] = rgb
 
+    def paint_table(self, cells: np.ndarray, table: np.ndarray) -> None:
+        """Colour every pixel by its cell's one-byte value (grid order) through a
+        (256, 3) uint8 table, replacing the picture."""
+        geometry = self.geometry
+        raster.paint_table(
+            np.ascontiguousarray(cells, dtype=np.uint8),
+            np.ascontiguousarray(table, dtype=np.uint8),
+            geometry.rows,
+            geometry.cols,
+            self.pixels,
+        )
+
     def blend(self, rgb_cells: np.ndarray, alpha: float, mask_cells: np.ndarray) -> None:
         """Alpha-composite a per-cell RGB array (grid order) over the picture, with
         opacity ``alpha`` in [0, 1] where ``mask_cells`` is true; other cells stay."""
-        # Pillow's composite is one pass in C; the same in numpy takes five over
-        # int16 arrays, several times slower on a 1000 x 1000 picture.
-        weight = round(min(1.0, max(0.0, alpha)) * 255.0)
-        mask = Image.fromarray(
-            self.geometry.to_image(mask_cells.astype(np.uint8) * np.uint8(weight))
+        geometry = self.geometry
+        raster.blend_cells(
+            np.ascontiguousarray(rgb_cells, dtype=np.uint8),
+            np.ascontiguousarray(mask_cells, dtype=np.bool_),
+            _weight(alpha),
+            geometry.rows,
+            geometry.cols,
+            self.pixels,
         )
-        over = Image.fromarray(np.ascontiguousarray(self.geometry.to_image(rgb_cells)))
-        self._image = Image.composite(over, self.image(), mask)
-        self._array = None
+
+    def blend_heat(
+        self, values: np.ndarray, mask_cells: np.ndarray, table: np.ndarray, alpha: float
+    ) -> None:
+        """Blend per-cell ``values`` (grid order) as colours of ``table`` (256, 3) over
+        the picture with opacity ``alpha``, where ``mask_cells`` is true and the value
+        finite; values are scaled from their minimum (``table[0]``) to their maximum
+        (``table[255]``) over those cells, one value everywhere being ``table[255]``."""
+        values = np.ascontiguousarray(values)
+        mask_cells = np.ascontiguousarray(mask_cells, dtype=np.bool_)
+        low, high, count = raster.shown_range(values, mask_cells)
+        if count == 0:
+            return
+        # float32, as the kernel computes the level (numba hands back a Python float).
+        low, high = np.float32(low), np.float32(high)
+        scale = np.float32(255.0 / (float(high) - float(low))) if high > low else np.float32(0)
+        geometry = self.geometry
+        raster.blend_heat(
+            values,
+            mask_cells,
+            low,
+            scale,
+            np.ascontiguousarray(table, dtype=np.uint8),
+            _weight(alpha),
+            geometry.rows,
+            geometry.cols,
+            self.pixels,
+        )
 
     # ---------------------------------------------------------------- vector
 
@@ -166,3 +209,8 @@ class Canvas:
 
     def rgb(self) -> np.ndarray:
         return self.pixels
+
+
+def _weight(alpha: float) -> int:
+    """Opacity ``alpha`` (clamped to [0, 1]) in 255ths, as a blend kernel takes it."""
+    return round(min(1.0, max(0.0, alpha)) * 255.0)

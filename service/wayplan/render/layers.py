@@ -34,10 +34,7 @@ class BaseMapLayer:
     lethal and unknown in the colours of :mod:`wayplan.render.palette`."""
 
     def draw(self, canvas: Canvas) -> None:
-        # Map the one-byte costs to pixels first, then look colours up: the lookup then
-        # touches each pixel once, and the takes move bytes instead of RGB triples.
-        image_cost = canvas.geometry.to_image(canvas.grid.cost)
-        canvas.fill_pixels(palette.COST_TABLE.take(image_cost, axis=0))
+        canvas.paint_table(canvas.grid.cost, palette.COST_TABLE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,25 +60,20 @@ class HeatMapLayer:
         return cls(np.ones(mask.shape), mask=mask, alpha=alpha)
 
     def draw(self, canvas: Canvas) -> None:
-        values = np.asarray(self.values, dtype=np.float32)
+        # One compiled pass for the range, one over the pixels from value and mask
+        # through the palette into the picture (wayplan.kernels.raster): no per-cell
+        # levels, colours or masks in between.
+        values = np.asarray(self.values)
         if values.shape != canvas.grid.cost.shape:
             raise ValueError(f"heat map of shape {values.shape} on a {canvas.grid.cost.shape} grid")
-        finite = np.isfinite(values)
-        shown = finite if self.mask is None else finite & self.mask
-        if not shown.any():
-            return
-        picked = values[shown]  # min/max with where= is several times slower
-        low, high = float(picked.min()), float(picked.max())
-        if not finite.all():
-            values = np.where(finite, values, np.float32(low))
-        # Cells outside ``shown`` get some level too, but blend with weight 0.
-        if high > low:
-            level = (values - np.float32(low)) * np.float32(255.0 / (high - low))
-            np.clip(level, 0.0, 255.0, out=level)
-        else:
-            level = np.full(values.shape, 255.0, dtype=np.float32)
-        colours = palette.HEAT_TABLE.take(level.astype(np.uint8), axis=0)
-        canvas.blend(colours, self.alpha, shown)
+        if values.dtype not in _HEAT_DTYPES:
+            values = values.astype(np.float32)
+        mask = np.ones(values.shape, dtype=bool) if self.mask is None else self.mask
+        canvas.blend_heat(values, np.asarray(mask, dtype=bool), palette.HEAT_TABLE, self.alpha)
+
+
+# Value types the heat kernels take as they are (others are converted to float32 first).
+_HEAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64), np.dtype(np.int32))
 
 
 @dataclass(frozen=True, slots=True)
