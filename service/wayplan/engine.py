@@ -485,11 +485,13 @@ class Engine:
 
     def warmup(self) -> None:
         """Compile (or load from the numba cache) every kernel, so no request pays for it."""
+        from wayplan import render
         from wayplan.planners.warmup import warm_every_planner
 
         warm_every_planner()
         _warm_inflation()
         paths.warm()
+        render.warm()  # pictures (Accept: image/png)
         for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
             self._warm_result(form)
 

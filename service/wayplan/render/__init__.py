@@ -93,3 +93,15 @@ def plan_png(outcome: PlanOutcome, *, min_side: int = MIN_SIDE, max_side: int = 
     """The PNG of a plan: ``plan_layers`` drawn on the grid the planner searched."""
     layers = plan_layers(outcome)
     return encode_png(render(outcome.grid, layers, min_side=min_side, max_side=max_side))
+
+
+def warm() -> None:
+    """Compile (or load from the numba cache) the raster kernels, with the value types
+    the builtin layers give them: grassfire's int32 field, float64 potentials and
+    expanded-cell masks, a Bug layer's blend."""
+    grid = Grid(np.zeros((2, 2), dtype=np.uint8))
+    canvas = Canvas(grid, PixelGeometry.fit(2, 2, min_side=2, max_side=2))
+    BaseMapLayer().draw(canvas)
+    for values in (np.arange(4, dtype=np.int32), np.arange(4, dtype=np.float64)):
+        HeatMapLayer(values.reshape(2, 2), mask=np.ones((2, 2), dtype=bool)).draw(canvas)
+    canvas.blend(np.zeros((2, 2, 3), dtype=np.uint8), 0.5, np.ones((2, 2), dtype=bool))
