@@ -6,6 +6,7 @@
     python -m bench http [--quick] [--json OUT]
     python -m bench zenoh [--quick] [--json OUT] [--no-http]
     python -m bench render [--repeat N]
+    python -m bench startup [--repeat N] [--size N]
     python -m bench potential [--repeat N] [--max-iterations K]
     python -m bench step [--quick] [--json OUT] [--no-load]
 
@@ -25,6 +26,7 @@ GROUPS = {
     "http": "bench.http_bench",
     "zenoh": "bench.zenoh_bench",
     "render": "bench.render_bench",
+    "startup": "bench.startup_bench",
     "potential": "bench.potential_bench",
     "step": "bench.step_bench",
 }

@@ -174,3 +174,15 @@ def test_the_step_group_times_real_ticks_in_process_and_over_http(engine: Engine
     (target,) = step_bench.targets([http_row], overhead)
     assert target.verdict.startswith("PASS")
     assert len(ticks.decoded[0].scan.ranges) == step_bench.BEAMS
+
+
+def test_the_startup_group_plans_on_the_map_server_files_it_writes(tmp_path) -> None:
+    """The map it writes is the benchmark map (read back through the service's own map
+    file loader), and one timed run of the CLI on a small one goes through."""
+    from bench.startup_bench import main, write_map_server
+    from wayplan.maps import decode_map, load_map_file
+
+    bench_map = maps.random_map(40)
+    grid = decode_map(load_map_file(write_map_server(tmp_path, bench_map)), max_cells=10**6)
+    np.testing.assert_array_equal(grid.cost, bench_map.cost)
+    assert main(["--repeat", "1", "--size", "40"]) in (0, 1)  # a timing, not asserted
