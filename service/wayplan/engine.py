@@ -20,8 +20,6 @@ from typing import Any
 import numpy as np
 
 from wayplan import maps, paths, replies
-from wayplan.avoiders import registry as avoider_registry
-from wayplan.avoiders.base import StepInput
 from wayplan.avoiders.state import StateSigner
 from wayplan.errors import (
     GoalOutsideMap,
@@ -34,8 +32,6 @@ from wayplan.errors import (
 from wayplan.graph import Graph
 from wayplan.grid import Grid, clamp_cell
 from wayplan.kernels.poses import cell_centres, finish_poses
-from wayplan.kinematics import Limits, limit_command
-from wayplan.kinematics import Twist as Velocity2D
 from wayplan.models import (
     AvoiderInfo,
     BuiltinMap,
@@ -63,7 +59,6 @@ from wayplan.planners import registry
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
 from wayplan.planners.grid_problem import Endpoint, GridRules, grid_problem
 from wayplan.planners.grid_problem import nearest_traversable as nearest_traversable
-from wayplan.scans import read_scan
 from wayplan.settings import WayplanSettings
 from wayplan.wire import POSE_DECIMALS, downsample_field, on_pose_grid
 
@@ -123,6 +118,8 @@ class Engine:
         return maps.builtin_maps()
 
     def avoiders(self) -> list[AvoiderInfo]:
+        from wayplan.avoiders import registry as avoider_registry
+
         return [
             AvoiderInfo(
                 name=spec.name,
@@ -139,6 +136,14 @@ class Engine:
         """One control step of an online avoider. The avoider's memory comes in and goes
         out in the signed ``state``; the command is kept within the robot's speed limits
         and, from the current velocity, within its accelerations over ``dt``."""
+        # The online stack loads with the first step: a process that only plans (the
+        # CLI) does not pay for it.
+        from wayplan.avoiders import registry as avoider_registry
+        from wayplan.avoiders.base import StepInput
+        from wayplan.kinematics import Limits, limit_command
+        from wayplan.kinematics import Twist as Velocity2D
+        from wayplan.scans import read_scan
+
         started = time.perf_counter()
         spec = avoider_registry.get(request.avoider)
         options = spec.parse_options(request.options)
