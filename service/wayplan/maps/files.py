@@ -7,6 +7,7 @@ from disk goes through exactly the checks a map sent over the wire does.
 from __future__ import annotations
 
 import base64
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,13 @@ from wayplan.errors import InvalidMap
 from wayplan.maps.map_server import parse_yaml
 from wayplan.models import ImageMap, MapServerMap, MapSpec, MovingAIMap
 
-_SPEC_ADAPTER: TypeAdapter[MapSpec] = TypeAdapter(MapSpec)
+
+@functools.cache
+def _spec_adapter() -> TypeAdapter[MapSpec]:
+    """Built for the first JSON map file: a YAML, .map or image file does not need it."""
+    return TypeAdapter(MapSpec)
+
+
 EXTENSIONS = (".yaml", ".yml", ".map", ".pgm", ".png", ".json")
 
 
@@ -76,7 +83,7 @@ def _json(path: Path) -> MapSpec:
     except (json.JSONDecodeError, RecursionError) as exc:
         raise _file_error(path, f"is not valid JSON ({exc})") from None
     try:
-        return _SPEC_ADAPTER.validate_python(doc)
+        return _spec_adapter().validate_python(doc)
     except ValidationError as exc:
         raise _file_error(
             path, f"is not a valid map spec: {_summary(exc)}", errors=_errors(exc)
