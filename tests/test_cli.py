@@ -539,6 +539,35 @@ print(json.dumps([code, loaded]))
     assert code == 0 and loaded == []
 
 
+def test_an_astar_plan_imports_no_other_planner_nor_the_online_or_drawing_code() -> None:
+    """Start-up: the plan loads its own planner's module and kernels only; the avoiders,
+    the potential fields, the renderer and Pillow (no PNG map, no --png) stay out."""
+    program = """
+import json, sys
+from wayplan.cli import main
+code = main(["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"])
+print(json.dumps([code, sorted(sys.modules)]))
+"""
+    code, modules = json.loads(run_python(program).stdout.splitlines()[-1])
+    unwanted = (
+        "wayplan.planners.bug",
+        "wayplan.planners.dfs",
+        "wayplan.planners.grassfire",
+        "wayplan.planners.potential_field",
+        "wayplan.planners.multipoint_potential_field",
+        "wayplan.avoiders.bug",
+        "wayplan.avoiders.tangent_bug",
+        "wayplan.avoiders.potential_field",
+        "wayplan.fields",
+        "wayplan.kernels.bug",
+        "wayplan.kernels.potential",
+        "wayplan.render",
+        "PIL",
+    )
+    assert code == 0
+    assert [m for m in modules if m.startswith(unwanted)] == []
+
+
 def run_python(program: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
     proc = subprocess.run(
