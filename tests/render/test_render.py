@@ -285,6 +285,28 @@ def test_the_heat_map_pass_matches_pillows_composite_of_the_palette(shape, dtype
     )
 
 
+def test_per_cell_arrays_of_another_shape_are_refused_before_any_pixel_is_drawn():
+    """The compiled passes index without bounds checks: a wrong shape is a ValueError."""
+    from wayplan.render.canvas import Canvas
+
+    grid = Grid(np.zeros((6, 9), dtype=np.uint8))
+    canvas = Canvas(grid, PixelGeometry.fit(9, 6))
+    render.BaseMapLayer().draw(canvas)
+    before = canvas.rgb().copy()
+    wrong = np.ones((9, 6), dtype=bool)
+    with pytest.raises(ValueError, match="shape"):
+        render.HeatMapLayer(np.ones((6, 9)), mask=wrong).draw(canvas)
+    with pytest.raises(ValueError, match="shape"):
+        render.HeatMapLayer(np.ones((6, 8))).draw(canvas)
+    with pytest.raises(ValueError, match="shape"):
+        canvas.blend(np.zeros((6, 9, 3), dtype=np.uint8), 0.5, wrong)
+    with pytest.raises(ValueError, match="shape"):
+        canvas.paint_table(np.zeros((5, 9), dtype=np.uint8), palette.COST_TABLE)
+    with pytest.raises(ValueError, match="shape"):
+        canvas.paint_table(grid.cost, palette.COST_TABLE[:255])
+    np.testing.assert_array_equal(canvas.rgb(), before)
+
+
 # ---------------------------------------------------- layers from a planner
 
 

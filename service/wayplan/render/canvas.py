@@ -123,13 +123,23 @@ class Canvas:
         """Colour the pixels of every cell where ``mask_cells`` (grid order) is true."""
         self.pixels[self.geometry.to_image(mask_cells)] = rgb
 
+    def _per_cell(self, array: np.ndarray, what: str, *tail: int) -> None:
+        """The compiled passes index without bounds checks: every per-cell array must
+        have the grid's shape (and a table 256 rows of RGB)."""
+        expected = (self.geometry.grid_height, self.geometry.grid_width, *tail)
+        if array.shape != expected:
+            raise ValueError(f"{what} of shape {array.shape}, expected {expected}")
+
     def paint_table(self, cells: np.ndarray, table: np.ndarray) -> None:
         """Colour every pixel by its cell's one-byte value (grid order) through a
         (256, 3) uint8 table, replacing the picture."""
+        cells = np.ascontiguousarray(cells, dtype=np.uint8)
+        table = _colour_table(table)
+        self._per_cell(cells, "cell values")
         geometry = self.geometry
         raster.paint_table(
-            np.ascontiguousarray(cells, dtype=np.uint8),
-            np.ascontiguousarray(table, dtype=np.uint8),
+            cells,
+            table,
             geometry.rows,
             geometry.cols,
             self.pixels,
@@ -138,10 +148,14 @@ class Canvas:
     def blend(self, rgb_cells: np.ndarray, alpha: float, mask_cells: np.ndarray) -> None:
         """Alpha-composite a per-cell RGB array (grid order) over the picture, with
         opacity ``alpha`` in [0, 1] where ``mask_cells`` is true; other cells stay."""
+        rgb_cells = np.ascontiguousarray(rgb_cells, dtype=np.uint8)
+        mask_cells = np.ascontiguousarray(mask_cells, dtype=np.bool_)
+        self._per_cell(rgb_cells, "colours", 3)
+        self._per_cell(mask_cells, "mask")
         geometry = self.geometry
         raster.blend_cells(
-            np.ascontiguousarray(rgb_cells, dtype=np.uint8),
-            np.ascontiguousarray(mask_cells, dtype=np.bool_),
+            rgb_cells,
+            mask_cells,
             _weight(alpha),
             geometry.rows,
             geometry.cols,
@@ -157,6 +171,9 @@ class Canvas:
         (``table[255]``) over those cells, one value everywhere being ``table[255]``."""
         values = np.ascontiguousarray(values)
         mask_cells = np.ascontiguousarray(mask_cells, dtype=np.bool_)
+        table = _colour_table(table)
+        self._per_cell(values, "values")
+        self._per_cell(mask_cells, "mask")
         low, high, count = raster.shown_range(values, mask_cells)
         if count == 0:
             return
@@ -169,7 +186,7 @@ class Canvas:
             mask_cells,
             low,
             scale,
-            np.ascontiguousarray(table, dtype=np.uint8),
+            table,
             _weight(alpha),
             geometry.rows,
             geometry.cols,
@@ -214,3 +231,10 @@ class Canvas:
 def _weight(alpha: float) -> int:
     """Opacity ``alpha`` (clamped to [0, 1]) in 255ths, as a blend kernel takes it."""
     return round(min(1.0, max(0.0, alpha)) * 255.0)
+
+
+def _colour_table(table: np.ndarray) -> np.ndarray:
+    table = np.ascontiguousarray(table, dtype=np.uint8)
+    if table.shape != (256, 3):
+        raise ValueError(f"colour table of shape {table.shape}, expected (256, 3)")
+    return table

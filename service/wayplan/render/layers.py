@@ -64,8 +64,6 @@ class HeatMapLayer:
         # through the palette into the picture (wayplan.kernels.raster): no per-cell
         # levels, colours or masks in between.
         values = np.asarray(self.values)
-        if values.shape != canvas.grid.cost.shape:
-            raise ValueError(f"heat map of shape {values.shape} on a {canvas.grid.cost.shape} grid")
         if values.dtype not in _HEAT_DTYPES:
             values = values.astype(np.float32)
         mask = np.ones(values.shape, dtype=bool) if self.mask is None else self.mask
