@@ -311,6 +311,18 @@ def test_missing_map_file_is_a_clear_error(tmp_path: Path) -> None:
     assert "nowhere.yaml" in proc.stderr
 
 
+def test_a_planner_given_a_map_kind_it_does_not_accept_is_a_clear_error(tmp_path: Path) -> None:
+    """The warm-up before the clock skips what the planner cannot run; the plan says why."""
+    path = tmp_path / "graph.json"
+    edges = [{"from": 1, "to": 2, "cost": 1.0}]
+    path.write_text(json.dumps({"kind": "graph", "nodes": [{"id": 1}, {"id": 2}], "edges": edges}))
+    cells = ("--start-cell", "0,0", "--goal-cell", "1,1")
+    proc = wayplan("plan", "--map", str(path), *cells, "--planner", "grassfire")
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    no_traceback(proc)
+    assert "does not accept graph maps" in proc.stderr
+
+
 def test_usage_errors_exit_2(movingai_dir: Path) -> None:
     proc = wayplan(
         "plan", "--map", str(movingai_dir / "arena.map"), "--start-cell", "1", "--goal-cell", "5,5"

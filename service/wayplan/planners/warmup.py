@@ -101,12 +101,14 @@ def warm_planner(
     shapes: Iterable[Shape] | None = None,
 ) -> list[tuple[Problem, PlannerOutput]]:
     """Load the kernels ``spec`` runs with ``options`` (its defaults if None) on tiny
-    problems of the request ``shapes`` given (every shape it accepts if None). Returns
-    the problems it solved with their outputs, from which a caller can build results
-    (the result kernels)."""
+    problems of the request ``shapes`` given (every shape it accepts if None; a map kind
+    it does not accept is skipped). Returns the problems it solved with their outputs,
+    from which a caller can build results (the result kernels)."""
     options = options if options is not None else spec.options()
     solved = []
     for shape in _shapes(spec) if shapes is None else shapes:
+        if shape.kind not in spec.map_kinds:
+            continue  # the plan itself will refuse the map
         problem = _tiny_problem(shape)
         with contextlib.suppress(PlanningFailure):  # compiled all the same
             solved.append((problem, spec.solve(problem, options, Termination.after(60_000, 10**9))))
