@@ -98,10 +98,11 @@ def plan_png(outcome: PlanOutcome, *, min_side: int = MIN_SIDE, max_side: int = 
 def warm() -> None:
     """Compile (or load from the numba cache) the raster kernels, with the value types
     the builtin layers give them: grassfire's int32 field, float64 potentials and
-    expanded-cell masks, a Bug layer's blend."""
+    expanded-cell masks, float32 (any other type of field), a Bug layer's blend."""
     grid = Grid(np.zeros((2, 2), dtype=np.uint8))
     canvas = Canvas(grid, PixelGeometry.fit(2, 2, min_side=2, max_side=2))
     BaseMapLayer().draw(canvas)
-    for values in (np.arange(4, dtype=np.int32), np.arange(4, dtype=np.float64)):
+    for dtype in (np.int32, np.float64, np.float32):
+        values = np.arange(4, dtype=dtype)
         HeatMapLayer(values.reshape(2, 2), mask=np.ones((2, 2), dtype=bool)).draw(canvas)
     canvas.blend(np.zeros((2, 2, 3), dtype=np.uint8), 0.5, np.ones((2, 2), dtype=bool))
