@@ -4,7 +4,7 @@ Plans once per map in process (A*, and grassfire with its field for the heat-map
 then times the picture alone, median of ``--repeat`` samples:
 
 * ``draw``: the layers onto an RGB array (map, heat map if any, path and markers);
-* ``png``: encoding that array (zlib level 1);
+* ``png``: encoding that array (``wayplan.render.png``: zlib-ng level 2);
 * ``plan_png``: both, as ``POST /v1/plan`` with ``Accept: image/png`` and ``--png`` run it.
 
 The target is ``plan_png`` <= 50 ms on a 1000 x 1000 map, judged on CPU time: the

@@ -1,14 +1,17 @@
-"""A minimal PNG writer for RGB arrays: every row unfiltered, one zlib stream at level 1.
+"""A minimal PNG writer for RGB arrays: every row unfiltered, one zlib stream written by
+zlib-ng at level 2.
 
 Pillow's encoder tries a filter per row, which costs more than the compression itself
-on a picture of a map (1000 x 1000: 43 ms at level 1 against 17 ms here, and 304 KB
-against 232 KB: flat areas compress well without filters). Pillow reads these files.
+on a picture of a map (1000 x 1000: 43 ms at level 1 against 17 ms for zlib here, and
+304 KB against 232 KB: flat areas compress well without filters). Pillow reads these
+files: zlib-ng writes the standard zlib format.
 
 Measured on the three 1000 x 1000 pictures of ``bench/render_bench.py`` (random map,
-maze, maze with a heat map): level 2 is 4-13% smaller for 5-15% more time, level 3
-12-30% more time, level 6 three to four times the time; the Sub or Up filter on every
-row is larger and no faster, zlib's RLE strategy no faster and up to three times
-larger on a heat map. Level 1 without filters stays the choice.
+maze, maze with a heat map), CPU ms / KB: zlib level 1 16.2 / 333, 13.9 / 297,
+17.5 / 427; zlib-ng level 2 8.7 / 282, 8.1 / 276, 14.3 / 410 (its level 1 is faster
+still but half as large again, level 3 smaller and slower; zlib's own level 2 is
+4-13% smaller than its level 1 for 5-15% more time). The Sub or Up filter on every row
+is larger and no faster, the RLE strategy up to three times larger on a heat map.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import struct
 import zlib
 
 import numpy as np
+from zlib_ng import zlib_ng
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -25,7 +29,7 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
 
-def encode_rgb(rgb: np.ndarray, *, level: int = 1) -> bytes:
+def encode_rgb(rgb: np.ndarray, *, level: int = 2) -> bytes:
     """PNG bytes of a (height, width, 3) uint8 array (row 0 the top of the picture)."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError("expected a (height, width, 3) uint8 array")
@@ -39,6 +43,6 @@ def encode_rgb(rgb: np.ndarray, *, level: int = 1) -> bytes:
     return (
         SIGNATURE
         + _chunk(b"IHDR", header)
-        + _chunk(b"IDAT", zlib.compress(rows, level))  # the buffer itself: no bytes copy
+        + _chunk(b"IDAT", zlib_ng.compress(rows, level))  # the buffer itself: no copy
         + _chunk(b"IEND", b"")
     )
