@@ -3,6 +3,7 @@ bound and field downsampling, each against an independent computation."""
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 
@@ -114,6 +115,21 @@ def test_base64_round_trip_is_exact(values: np.ndarray) -> None:
     text = wire.b64_array(values, "<f8")
     assert len(text) + 2 == wire.b64_size(values.size, "<f8")
     assert np.array_equal(wire.from_b64(text, "<f8", 3), values)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=200), st.sampled_from(["<i4", "<f8", "u1"]))
+def test_the_compiled_base64_part_is_python_base64_in_quotes(data: bytes, dtype: str) -> None:
+    """Every length mod 3 (the padding cases), written at an offset inside a larger
+    buffer as a reply writes it, with the bytes around it untouched."""
+    size = np.dtype(dtype).itemsize
+    values = np.frombuffer(data[: len(data) // size * size], dtype=dtype)
+    part = wire.b64_part(values, dtype)
+    out = np.full(part.bound + 10, 7, dtype=np.uint8)
+    written = part.write(out[5:])
+    assert written == part.bound == wire.b64_size(values.size, dtype)
+    assert out[5 : 5 + written].tobytes() == b'"' + base64.b64encode(values.tobytes()) + b'"'
+    assert (out[:5] == 7).all() and (out[5 + written :] == 7).all()
 
 
 def test_base64_of_the_wrong_length_is_refused() -> None:

@@ -26,63 +26,49 @@ def _nav_values(path: NavPath) -> np.ndarray:
     return np.column_stack([poses[:, 0], poses[:, 1], qz, qw])
 
 
-def _pieces(path: PathModel | NavPath, *, measure: bool) -> list[bytes] | int:
-    """The path object's JSON in pieces, or (``measure``) a bound on its length."""
+Piece = bytes | wire.Part
+
+
+def _pieces(path: PathModel | NavPath) -> list[Piece]:
+    """The path object's JSON in pieces: text, and Parts for what is map-sized."""
     if isinstance(path, NavPath):
-        header = path.header.model_dump_json().encode()
-        values = _nav_values(path)
-        if measure:
-            return _FIXED + len(header) + wire.json_rows_bound(values, wire.NAV_POSE_ROW)
         return [
             b'{"header":',
-            header,
+            path.header.model_dump_json().encode(),
             b',"poses":',
-            wire.json_rows(values, wire.NAV_POSE_ROW),
+            wire.json_rows_part(_nav_values(path), wire.NAV_POSE_ROW),
             b"}",
         ]
-    nodes = _nodes_text(path.nodes, measure=measure)
     cells, poses = path.cells_array, path.poses_array
     if path.encoding == "base64":
-        if measure:
-            assert isinstance(nodes, int)
-            return (
-                _FIXED + nodes + wire.b64_size(cells.size, "<i4") + wire.b64_size(poses.size, "<f8")
-            )
-        cells_text = b'"' + wire.b64_array(cells, "<i4").encode() + b'"'
-        poses_text = b'"' + wire.b64_array(poses, "<f8").encode() + b'"'
+        cells_part = wire.b64_part(cells, "<i4")
+        poses_part = wire.b64_part(poses, "<f8")
     else:
-        if measure:
-            assert isinstance(nodes, int)
-            return (
-                _FIXED
-                + nodes
-                + wire.json_rows_bound(cells, wire.CELL_ROW)
-                + wire.json_rows_bound(poses, wire.POSE_ROW)
-            )
-        cells_text = wire.json_rows(cells, wire.CELL_ROW)
-        poses_text = wire.json_rows(poses, wire.POSE_ROW)
+        cells_part = wire.json_rows_part(cells, wire.CELL_ROW)
+        poses_part = wire.json_rows_part(poses, wire.POSE_ROW)
     return [
         b'{"encoding":"',
         path.encoding.encode(),
         b'","cells":',
-        cells_text,
+        cells_part,
         b',"poses":',
-        poses_text,
+        poses_part,
         b',"nodes":',
-        nodes,
+        _nodes_piece(path.nodes),
         b"}",
     ]
 
 
-def _nodes_text(nodes: Any, *, measure: bool) -> bytes | memoryview | int:
-    """A graph path's node ids as JSON, or (``measure``) a bound on its length: int ids
-    (an array) through the row writer, others (strings) through ``json``."""
+def _nodes_piece(nodes: Any) -> Piece:
+    """A graph path's node ids as JSON: int ids (an array) through the row writer,
+    others (strings) through ``json``."""
     if isinstance(nodes, wire.Rows):
-        if measure:
-            return wire.json_rows_bound(nodes.array, wire.ID_ROW)
-        return wire.json_rows(nodes.array, wire.ID_ROW)
-    text = wire.json_text(nodes)
-    return len(text) if measure else text
+        return wire.json_rows_part(nodes.array, wire.ID_ROW)
+    return wire.json_text(nodes)
+
+
+def _bound(pieces: list[Piece]) -> int:
+    return sum(p.bound if isinstance(p, wire.Part) else len(p) for p in pieces)
 
 
 def _head(result: PlanResult) -> bytes:
@@ -96,15 +82,22 @@ def _field_json(field: DistanceField | None) -> bytes:
 def size_bound(result: PlanResult, field_samples: int = 0) -> int:
     """At least ``len(encode(result))`` once a field of ``field_samples`` values (if
     any) is added; within a few percent of it for long paths."""
-    path = _pieces(result.path, measure=True)
-    assert isinstance(path, int)
     field = _FIXED + wire.b64_size(field_samples, "<f4") if field_samples else 0
-    return len(_head(result)) + path + field + _FIXED
+    return len(_head(result)) + _FIXED + _bound(_pieces(result.path)) + field + _FIXED
 
 
 def encode(result: PlanResult) -> bytes:
-    """``result`` as its JSON reply."""
-    path = _pieces(result.path, measure=False)
-    assert isinstance(path, list)
+    """``result`` as its JSON reply, written into one buffer: each map-sized part is
+    written once, in place, and the buffer copied out once."""
     head = _head(result)
-    return b"".join([head[:-1], b',"path":', *path, b',"field":', _field_json(result.field), b"}"])
+    pieces = [head[:-1], b',"path":', *_pieces(result.path)]
+    pieces += [b',"field":', _field_json(result.field), b"}"]
+    out = np.empty(_bound(pieces), dtype=np.uint8)
+    pos = 0
+    for piece in pieces:
+        if isinstance(piece, wire.Part):
+            pos += piece.write(out[pos:])
+        else:
+            out[pos : pos + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
+            pos += len(piece)
+    return out[:pos].tobytes()

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from wayplan.kernels.b64 import ALPHABET, PAIRS, b64_encode, encoded_size
 from wayplan.kernels.jsonrows import column_extent, write_rows
 
 # Poses are written at 1 µm (and 1 µrad): far below any map's resolution.
@@ -127,26 +128,58 @@ def _row_bound(extent: np.ndarray, row: RowTemplate) -> int:
     )
 
 
-def json_rows_bound(values: np.ndarray, row: RowTemplate) -> int:
-    """An upper bound on ``len(json_rows(values, row))``."""
-    checked = _extent(values, row)
-    if checked is None:
-        return len(_json_rows_slow(values, row))
-    return 2 + len(checked[0]) * _row_bound(checked[1], row)
+class Part:
+    """A map-sized piece of a reply, written straight into the reply's one buffer:
+    ``bound`` bytes at most, ``write(out)`` returns how many it wrote."""
+
+    __slots__ = ("bound",)
+
+    def __init__(self, bound: int) -> None:
+        self.bound = bound
+
+    def write(self, out: np.ndarray) -> int:
+        raise NotImplementedError
 
 
-def json_rows(values: np.ndarray, row: RowTemplate) -> bytes | memoryview:
-    """``values`` (n, k) as the JSON array of rows ``row`` describes (bytes-like: the
-    writer's buffer itself, so splicing it into a reply copies it once)."""
+class _RowsPart(Part):
+    __slots__ = ("row", "row_bound", "values")
+
+    def __init__(self, values: np.ndarray, extent: np.ndarray, row: RowTemplate) -> None:
+        self.values, self.row = values, row
+        self.row_bound = _row_bound(extent, row)
+        super().__init__(2 + len(values) * self.row_bound)
+
+    def write(self, out: np.ndarray) -> int:
+        row = self.row
+        written = write_rows(
+            self.values, row.decimals, row.template, row.offsets, out, self.row_bound
+        )
+        assert written >= 0, "the bound is an upper bound"
+        return written
+
+
+def json_rows_part(values: np.ndarray, row: RowTemplate) -> Part | bytes:
+    """``values`` (n, k) as the JSON array of rows ``row`` describes: a Part for the
+    compiled writer, or the text itself when fixed point cannot hold the values."""
     checked = _extent(values, row)
     if checked is None:
         return _json_rows_slow(values, row)
-    values, extent = checked
-    row_bound = _row_bound(extent, row)
-    out = np.empty(2 + len(values) * row_bound, dtype=np.uint8)
-    written = write_rows(values, row.decimals, row.template, row.offsets, out, row_bound)
-    assert written >= 0, "json_rows_bound is an upper bound"
-    return memoryview(out[:written])
+    return _RowsPart(*checked, row)
+
+
+def json_rows_bound(values: np.ndarray, row: RowTemplate) -> int:
+    """An upper bound on ``len(json_rows(values, row))``."""
+    part = json_rows_part(values, row)
+    return part.bound if isinstance(part, Part) else len(part)
+
+
+def json_rows(values: np.ndarray, row: RowTemplate) -> bytes | memoryview:
+    """``values`` (n, k) as the JSON array of rows ``row`` describes (bytes-like)."""
+    part = json_rows_part(values, row)
+    if not isinstance(part, Part):
+        return part
+    out = np.empty(part.bound, dtype=np.uint8)
+    return memoryview(out[: part.write(out)])
 
 
 def _json_rows_slow(values: np.ndarray, row: RowTemplate) -> bytes:
@@ -181,7 +214,26 @@ def b64_array(values: np.ndarray, dtype: str) -> str:
 
 def b64_size(count: int, dtype: str) -> int:
     """Length of :func:`b64_array`'s text for ``count`` numbers, plus its two quotes."""
-    return 4 * math.ceil(count * np.dtype(dtype).itemsize / 3) + 2
+    return encoded_size(count * np.dtype(dtype).itemsize) + 2
+
+
+class _B64Part(Part):
+    __slots__ = ("dtype", "values")
+
+    def __init__(self, values: np.ndarray, dtype: np.dtype) -> None:
+        self.values, self.dtype = values, dtype
+        super().__init__(encoded_size(values.size * dtype.itemsize) + 2)
+
+    def write(self, out: np.ndarray) -> int:
+        data = np.ascontiguousarray(self.values, dtype=self.dtype).reshape(-1).view(np.uint8)
+        out[0] = out[self.bound - 1] = ord('"')
+        b64_encode(data, PAIRS, ALPHABET, out[1:])
+        return self.bound
+
+
+def b64_part(values: np.ndarray, dtype: str) -> Part:
+    """:func:`b64_array`'s text in its quotes, as a Part (no Python string between)."""
+    return _B64Part(values, np.dtype(dtype))
 
 
 def from_b64(text: str, dtype: str, columns: int) -> np.ndarray:

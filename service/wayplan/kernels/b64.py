@@ -1,8 +1,10 @@
-"""Strict base64 decoding without the GIL, for columns of 10^5..10^6 values.
+"""Base64 without the GIL, for columns of 10^5..10^6 values.
 
-Same rules as ``base64.b64decode(..., validate=True)`` after dropping ASCII whitespace:
-only the standard alphabet, at most two ``=`` and only at the end, a length that is a
-multiple of four.
+Decoding follows the same rules as ``base64.b64decode(..., validate=True)`` after
+dropping ASCII whitespace: only the standard alphabet, at most two ``=`` and only at
+the end, a length that is a multiple of four. Encoding writes the standard alphabet
+with ``=`` padding straight into a caller's buffer (a whole reply's), with no line
+breaks, the text ``base64.b64encode`` gives.
 """
 
 import numpy as np
@@ -18,6 +20,44 @@ TABLE = np.full(256, _BAD, dtype=np.uint8)
 TABLE[np.frombuffer(_ALPHABET, dtype=np.uint8)] = np.arange(64, dtype=np.uint8)
 TABLE[np.frombuffer(b" \t\n\r\v\f", dtype=np.uint8)] = _SPACE
 TABLE[ord("=")] = _PAD
+ALPHABET = np.frombuffer(_ALPHABET, dtype=np.uint8).copy()
+# Two output characters per 12 input bits: half the table loads of one at a time.
+PAIRS = np.empty(2 * 4096, dtype=np.uint8)
+PAIRS[0::2] = np.repeat(ALPHABET, 64)
+PAIRS[1::2] = np.tile(ALPHABET, 64)
+
+
+def encoded_size(count: int) -> int:
+    """Characters of the base64 text of ``count`` bytes."""
+    return 4 * ((count + 2) // 3)
+
+
+@njit(**JIT)
+def b64_encode(data, pairs, alphabet, out):
+    """The base64 text of the bytes ``data`` into ``out[:encoded_size(len(data))]``."""
+    n = data.shape[0]
+    whole = n - n % 3
+    pos = 0
+    for i in range(0, whole, 3):
+        word = (np.uint32(data[i]) << 16) | (np.uint32(data[i + 1]) << 8) | data[i + 2]
+        hi = 2 * (word >> 12)
+        lo = 2 * (word & 0xFFF)
+        out[pos] = pairs[hi]
+        out[pos + 1] = pairs[hi + 1]
+        out[pos + 2] = pairs[lo]
+        out[pos + 3] = pairs[lo + 1]
+        pos += 4
+    rest = n - whole
+    if rest:
+        word = np.uint32(data[whole]) << 16
+        if rest == 2:
+            word |= np.uint32(data[whole + 1]) << 8
+        out[pos] = alphabet[(word >> 18) & 63]
+        out[pos + 1] = alphabet[(word >> 12) & 63]
+        out[pos + 2] = alphabet[(word >> 6) & 63] if rest == 2 else 61  # "="
+        out[pos + 3] = 61
+        pos += 4
+    return pos
 
 
 @njit(**JIT)
