@@ -31,6 +31,14 @@ def padded_cells(traversable: np.ndarray, cost: np.ndarray) -> np.ndarray:
     return out.ravel()
 
 
+@njit(inline="always", **JIT)
+def put_cell(out, i, index, padded_width):
+    """``out[i] = [x, y]``, the map cell of padded flat ``index``."""
+    y = index // padded_width
+    out[i, 0] = index - y * padded_width - 1
+    out[i, 1] = y - 1
+
+
 @njit(**JIT)
 def unpad_indices(indices, padded_width, reverse):
     """Padded flat indices -> ``(k, 2)`` array of ``[x, y]`` map cells, optionally in
@@ -38,8 +46,5 @@ def unpad_indices(indices, padded_width, reverse):
     n = indices.shape[0]
     out = np.empty((n, 2), dtype=np.int64)
     for i in range(n):
-        index = indices[n - 1 - i] if reverse else indices[i]
-        y = index // padded_width
-        out[i, 0] = index - y * padded_width - 1
-        out[i, 1] = y - 1
+        put_cell(out, i, indices[n - 1 - i] if reverse else indices[i], padded_width)
     return out

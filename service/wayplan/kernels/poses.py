@@ -45,11 +45,19 @@ def finish_poses(
         poses[i, 0] = np.rint(poses[i, 0] * scale) / scale
         poses[i, 1] = np.rint(poses[i, 1] * scale) / scale
     length = 0.0
+    # A cell path has a handful of distinct steps: a step equal to the last one reuses
+    # its length and yaw (the same inputs, so the same values) instead of sqrt, atan2.
+    last_dx = last_dy = math.nan
+    step = yaw = 0.0
     for i in range(n - 1):
         dx = poses[i + 1, 0] - poses[i, 0]
         dy = poses[i + 1, 1] - poses[i, 1]
-        length += math.sqrt(dx * dx + dy * dy)
-        poses[i, 2] = np.rint(math.atan2(dy, dx) * scale) / scale
+        if dx != last_dx or dy != last_dy:
+            step = math.sqrt(dx * dx + dy * dy)
+            yaw = np.rint(math.atan2(dy, dx) * scale) / scale
+            last_dx, last_dy = dx, dy
+        length += step
+        poses[i, 2] = yaw
     if n:
         if has_goal_yaw:
             poses[n - 1, 2] = np.rint(goal_yaw * scale) / scale

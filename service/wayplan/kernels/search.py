@@ -35,6 +35,7 @@ from wayplan.kernels.config import (
     RUNNING,
 )
 from wayplan.kernels.heap import compact, pop, push
+from wayplan.kernels.layout import put_cell
 from wayplan.kernels.neighbours import move_allowed
 
 _SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
@@ -160,17 +161,23 @@ def grid_search_slice(
     return RUNNING
 
 
+@njit(inline="always", **JIT)
+def _came_length(came, offsets, start, goal):
+    n = 1
+    cell = goal
+    while cell != start:
+        cell -= offsets[came[cell]]
+        n += 1
+    return n
+
+
 @njit(**JIT)
 def trace_came(came, offsets, start, goal):
     """The padded indices goal -> start of a finished grid search's path: each cell's
     predecessor is ``cell - offsets[came[cell]]``. Every link was written with its
     cell's final g (a cell is improved only while open, and its predecessor was
     closed then), so the path's cost is ``g[goal]``."""
-    n = 1
-    cell = goal
-    while cell != start:
-        cell -= offsets[came[cell]]
-        n += 1
+    n = _came_length(came, offsets, start, goal)
     chain = np.empty(n, dtype=np.int64)
     cell = goal
     for i in range(n):
@@ -178,6 +185,20 @@ def trace_came(came, offsets, start, goal):
         if i + 1 < n:
             cell -= offsets[came[cell]]
     return chain
+
+
+@njit(**JIT)
+def trace_came_cells(came, offsets, start, goal, padded_width):
+    """:func:`trace_came`'s path as ``(n, 2)`` map cells ``[x, y]``, start first,
+    without the padded chain in between."""
+    n = _came_length(came, offsets, start, goal)
+    cells = np.empty((n, 2), dtype=np.int64)
+    cell = goal
+    for i in range(n - 1, -1, -1):
+        put_cell(cells, i, cell, padded_width)
+        if i:
+            cell -= offsets[came[cell]]
+    return cells
 
 
 @njit(**JIT)

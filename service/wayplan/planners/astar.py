@@ -30,7 +30,7 @@ from wayplan.kernels.search import (
     grid_search_slice,
     search_buffers,
     search_start,
-    trace_came,
+    trace_came_cells,
 )
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
 from wayplan.planners.grid_layout import GridMoveOptions, PaddedGrid, run_sliced
@@ -131,8 +131,7 @@ def _grid_search_arrays(grid: PaddedGrid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _grid_output(grid: PaddedGrid, g: np.ndarray, came: np.ndarray, expanded: int) -> PlannerOutput:
-    chain = trace_came(came, grid.offsets, grid.start, grid.goal)
-    cells = grid.to_cells(chain, reverse=True)
+    cells = trace_came_cells(came, grid.offsets, grid.start, grid.goal, grid.width)
     return PlannerOutput(expanded=expanded, cells=cells, cost=float(g[grid.goal]))
 
 
