@@ -33,6 +33,34 @@ def test_pose_rows_parse_to_within_a_micrometre(values: np.ndarray) -> None:
     assert len(text) <= wire.json_rows_bound(values, wire.POSE_ROW)
 
 
+def micrometre_text(value: float) -> bytes:
+    """The writer's fixed-point text of ``value``, from Python integers."""
+    scaled = int(np.rint(value * 1e6))
+    whole, frac = divmod(abs(scaled), 10**6)
+    digits = f"{frac:06d}".rstrip("0") or "0"
+    return f"{'-' if scaled < 0 else ''}{whole}.{digits}".encode()
+
+
+# The range the compiled writer takes (beyond it, Python's float repr).
+fixed_point = st.floats(
+    min_value=-wire.FIXED_POINT_LIMIT,
+    max_value=wire.FIXED_POINT_LIMIT,
+    exclude_min=True,
+    exclude_max=True,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 40), st.just(3)), elements=fixed_point))
+def test_pose_rows_are_the_micrometre_text_of_each_value(values: np.ndarray) -> None:
+    """Byte for byte: the sign, the whole part's digits and the trailing zeros are
+    worked out without branches, so each gets an independent check."""
+    expected = b",".join(
+        b'{"x":%s,"y":%s,"yaw":%s}' % tuple(micrometre_text(v) for v in row) for row in values
+    )
+    assert bytes(wire.json_rows(values, wire.POSE_ROW)) == b"[" + expected + b"]"
+
+
 @settings(max_examples=100, deadline=None)
 @given(
     arrays(

@@ -24,40 +24,90 @@ CLOSE = 93
 
 
 # "00" .. "99": two digits per table load and per division, half the divisions of
-# one digit at a time.
+# one digit at a time. Digits are worked out in unsigned arithmetic: a constant
+# divisor is then a multiply and a shift, without the sign fix-ups of floor division.
 _PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), dtype=np.uint8).copy()
+_1 = np.uint64(1)
+_2 = np.uint64(2)
+_10 = np.uint64(10)
+_100 = np.uint64(100)
+_10K = np.uint64(10_000)
+_MILLION = np.uint64(1_000_000)
 
 
 @njit(inline="always", **JIT)
-def _digit_count(value: int) -> int:
+def _digit_count(value: np.uint64) -> int:
+    # Below 10**9 (every coordinate; most ids) by comparisons that add up without a
+    # branch: the count changes from one row to the next, which a loop's exit branch
+    # would mispredict.
+    if value < np.uint64(1_000_000_000):
+        return (
+            1
+            + (value >= _10)
+            + (value >= _100)
+            + (value >= np.uint64(1000))
+            + (value >= _10K)
+            + (value >= np.uint64(100_000))
+            + (value >= _MILLION)
+            + (value >= np.uint64(10_000_000))
+            + (value >= np.uint64(100_000_000))
+        )
     digits = 1
-    while value >= 100:
-        value //= 100
+    while value >= _100:
+        value //= _100
         digits += 2
-    return digits + 1 if value >= 10 else digits
+    return digits + 1 if value >= _10 else digits
 
 
 @njit(inline="always", **JIT)
-def _put_digits(out: np.ndarray, end: int, value: int, digits: int) -> None:
-    """The last ``digits`` decimal digits of ``value`` >= 0 at ``out[end - digits:end]``."""
+def _put_digits(out: np.ndarray, end: int, value: np.uint64, digits: int) -> None:
+    """The last ``digits`` decimal digits of ``value`` at ``out[end - digits:end]``."""
     pos = end
     while digits >= 2:
-        pair = 2 * (value % 100)
-        value //= 100
-        out[pos - 1] = _PAIRS[pair + 1]
+        rest = value // _100
+        pair = _2 * (value - rest * _100)
+        value = rest
+        out[pos - 1] = _PAIRS[pair + _1]
         out[pos - 2] = _PAIRS[pair]
         pos -= 2
         digits -= 2
     if digits:
-        out[pos - 1] = ZERO + value % 10
+        out[pos - 1] = _PAIRS[_2 * (value % _10) + _1]  # "0d": its second character
 
 
 @njit(inline="always", **JIT)
-def _put_int(out: np.ndarray, pos: int, value: int) -> int:
-    """``value`` >= 0 in decimal at ``out[pos:]``; returns the new position."""
+def _put_int(out: np.ndarray, pos: int, value: np.uint64) -> int:
+    """``value`` in decimal at ``out[pos:]``; returns the new position."""
     digits = _digit_count(value)
     _put_digits(out, pos + digits, value, digits)
     return pos + digits
+
+
+@njit(inline="always", **JIT)
+def _put_micro(out: np.ndarray, pos: int, frac: np.uint64) -> int:
+    """``.`` and the 6-digit fraction ``frac`` at ``out[pos:]`` without its trailing
+    zeros (one digit stays), all without a branch; returns the new position."""
+    high = frac // _10K
+    rest = frac - high * _10K
+    mid = rest // _100
+    low = _2 * (rest - mid * _100)
+    high *= _2
+    mid *= _2
+    out[pos] = DOT
+    out[pos + 1] = _PAIRS[high]
+    out[pos + 2] = _PAIRS[high + _1]
+    out[pos + 3] = _PAIRS[mid]
+    out[pos + 4] = _PAIRS[mid + _1]
+    out[pos + 5] = _PAIRS[low]
+    out[pos + 6] = _PAIRS[low + _1]
+    zeros = (
+        (frac % _10 == 0)
+        + (frac % _100 == 0)
+        + (frac % np.uint64(1000) == 0)
+        + (frac % _10K == 0)
+        + (frac % np.uint64(100_000) == 0)
+    )
+    return pos + 7 - zeros
 
 
 @njit(**JIT)
@@ -109,25 +159,28 @@ def write_rows(
             if j == k:
                 break
             d = decimals[j]
-            scale = scales[j]
-            scaled = np.int64(np.rint(values[i, j] * scale))
-            if scaled < 0:
-                out[pos] = MINUS
-                pos += 1
-                scaled = -scaled
+            scaled = np.int64(np.rint(values[i, j] * scales[j]))
+            # The sign without a branch (a yaw's sign is a coin toss).
+            out[pos] = MINUS
+            negative = scaled < 0
+            pos += negative
+            magnitude = np.uint64(-scaled if negative else scaled)
             if d == 0:
-                pos = _put_int(out, pos, scaled)
-                continue
-            # A constant divisor for the common case compiles to a multiply.
-            whole = scaled // 1_000_000 if d == 6 else scaled // scale
-            frac = scaled - whole * scale
-            pos = _put_int(out, pos, whole)
-            out[pos] = DOT
-            # All d digits, then the trailing zeros dropped (at least one digit kept).
-            _put_digits(out, pos + 1 + d, frac, d)
-            end = pos + 1 + d
-            while end > pos + 2 and out[end - 1] == ZERO:
-                end -= 1
-            pos = end
+                pos = _put_int(out, pos, magnitude)
+            elif d == 6:
+                whole = magnitude // _MILLION
+                pos = _put_int(out, pos, whole)
+                pos = _put_micro(out, pos, magnitude - whole * _MILLION)
+            else:
+                scale = np.uint64(scales[j])
+                whole = magnitude // scale
+                pos = _put_int(out, pos, whole)
+                out[pos] = DOT
+                # All d digits, then the trailing zeros dropped (at least one digit kept).
+                _put_digits(out, pos + 1 + d, magnitude - whole * scale, d)
+                end = pos + 1 + d
+                while end > pos + 2 and out[end - 1] == ZERO:
+                    end -= 1
+                pos = end
     out[pos] = CLOSE
     return pos + 1
