@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from wayplan.kernels.b64 import ALPHABET, PAIRS, b64_encode, encoded_size
+from wayplan.kernels.b64 import ALPHABET, PAIRS16, b64_encode, encoded_size
 from wayplan.kernels.jsonrows import column_extent, write_rows
 
 # Poses are written at 1 µm (and 1 µrad): far below any map's resolution.
@@ -227,7 +227,8 @@ class _B64Part(Part):
     def write(self, out: np.ndarray) -> int:
         data = np.ascontiguousarray(self.values, dtype=self.dtype).reshape(-1).view(np.uint8)
         out[0] = out[self.bound - 1] = ord('"')
-        b64_encode(data, PAIRS, ALPHABET, out[1:])
+        text = out[1 : self.bound - 1]
+        b64_encode(data, PAIRS16, ALPHABET, text, text[: text.size // 2 * 2].view(np.uint16))
         return self.bound
 
 

@@ -21,10 +21,12 @@ TABLE[np.frombuffer(_ALPHABET, dtype=np.uint8)] = np.arange(64, dtype=np.uint8)
 TABLE[np.frombuffer(b" \t\n\r\v\f", dtype=np.uint8)] = _SPACE
 TABLE[ord("=")] = _PAD
 ALPHABET = np.frombuffer(_ALPHABET, dtype=np.uint8).copy()
-# Two output characters per 12 input bits: half the table loads of one at a time.
+# Two output characters per 12 input bits, stored as one 16-bit word: a quarter of
+# the stores of one character at a time.
 PAIRS = np.empty(2 * 4096, dtype=np.uint8)
 PAIRS[0::2] = np.repeat(ALPHABET, 64)
 PAIRS[1::2] = np.tile(ALPHABET, 64)
+PAIRS16 = PAIRS.view(np.uint16)
 
 
 def encoded_size(count: int) -> int:
@@ -33,20 +35,18 @@ def encoded_size(count: int) -> int:
 
 
 @njit(**JIT)
-def b64_encode(data, pairs, alphabet, out):
-    """The base64 text of the bytes ``data`` into ``out[:encoded_size(len(data))]``."""
+def b64_encode(data, pairs16, alphabet, out, out16):
+    """The base64 text of the bytes ``data`` into ``out[:encoded_size(len(data))]``;
+    ``out16`` is ``out`` viewed as 16-bit words (it may be unaligned)."""
     n = data.shape[0]
-    whole = n - n % 3
-    pos = 0
-    for i in range(0, whole, 3):
-        word = (np.uint32(data[i]) << 16) | (np.uint32(data[i + 1]) << 8) | data[i + 2]
-        hi = 2 * (word >> 12)
-        lo = 2 * (word & 0xFFF)
-        out[pos] = pairs[hi]
-        out[pos + 1] = pairs[hi + 1]
-        out[pos + 2] = pairs[lo]
-        out[pos + 3] = pairs[lo + 1]
-        pos += 4
+    groups = n // 3
+    for k in range(groups):
+        i = 3 * k
+        word = (np.uint32(data[i]) << 16) | (np.uint32(data[i + 1]) << 8) | np.uint32(data[i + 2])
+        out16[2 * k] = pairs16[word >> 12]
+        out16[2 * k + 1] = pairs16[word & 0xFFF]
+    whole = 3 * groups
+    pos = 4 * groups
     rest = n - whole
     if rest:
         word = np.uint32(data[whole]) << 16
