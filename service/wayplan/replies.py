@@ -87,8 +87,14 @@ def size_bound(result: PlanResult, field_samples: int = 0) -> int:
 
 
 def encode(result: PlanResult) -> bytes:
-    """``result`` as its JSON reply, written into one buffer: each map-sized part is
-    written once, in place, and the buffer copied out once."""
+    """``result`` as its JSON reply."""
+    return encode_view(result).tobytes()
+
+
+def encode_view(result: PlanResult) -> memoryview:
+    """``result`` as its JSON reply, written into one buffer (each map-sized part once,
+    in place) and handed out as it is: a transport that takes any bytes-like body
+    saves a copy of a reply that can be tens of MB."""
     head = _head(result)
     pieces = [head[:-1], b',"path":', *_pieces(result.path)]
     pieces += [b',"field":', _field_json(result.field), b"}"]
@@ -100,4 +106,4 @@ def encode(result: PlanResult) -> bytes:
         else:
             out[pos : pos + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
             pos += len(piece)
-    return out[:pos].tobytes()
+    return memoryview(out[:pos])

@@ -59,5 +59,13 @@ def encode(model: BaseModel) -> bytes:
     return model.model_dump_json().encode()
 
 
+def encode_body(model: BaseModel) -> bytes | memoryview:
+    """:func:`encode`, a plan result's reply left in the buffer it was written to (a
+    body for a transport that takes any bytes-like object)."""
+    if isinstance(model, PlanResult):
+        return replies.encode_view(model)
+    return encode(model)
+
+
 def encode_json(body: dict[str, Any]) -> bytes:
     return json.dumps(body, separators=(",", ":")).encode()

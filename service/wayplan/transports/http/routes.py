@@ -84,8 +84,10 @@ async def run_job(request: Request, pool: WorkerPool, job: Callable[[threading.E
         watcher.cancel()
 
 
-def _json(body: bytes, status_code: int = 200) -> Response:
-    return Response(body, status_code=status_code, media_type="application/json")
+def _json(body: bytes | memoryview, status_code: int = 200) -> Response:
+    # A memoryview goes out as it is; bytes too, but asyncio's transport slices off
+    # what the first send took, which for bytes copies the rest: a view's slice does not.
+    return Response(memoryview(body), status_code=status_code, media_type="application/json")
 
 
 # ------------------------------------------------------------------ routes
@@ -108,7 +110,7 @@ async def plan(request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep)
     rid, noted = request.state.request_id, request.state.log_fields
     png = picture.wants_png(request.headers.get("accept"))
 
-    def job(cancel: threading.Event) -> bytes | Response:
+    def job(cancel: threading.Event) -> bytes | memoryview | Response:
         # Decoding and encoding run here too: a large map or result never stalls the loop.
         req = codec.decode(PlanRequest, raw)
         if req.request_id is None:
@@ -120,7 +122,7 @@ async def plan(request: Request, raw: RawBody, engine: EngineDep, pool: PoolDep)
         else:
             result = engine.plan(req, cancel=cancel, notes=noted)
         noted.update(status=result.status.value, planning_time_ms=round(result.planning_time_ms, 3))
-        return picture.png_reply(outcome) if png else codec.encode(result)
+        return picture.png_reply(outcome) if png else codec.encode_body(result)
 
     reply = await run_job(request, pool, job)
     return reply if isinstance(reply, Response) else _json(reply)
