@@ -64,12 +64,30 @@ def b64_encode(data, pairs16, alphabet, out, out16):
 def b64_decode(text, table, out):
     """Decode the ASCII bytes ``text`` into ``out`` (at least ``len(text) * 3 // 4``
     bytes); returns the number of bytes written, or -1 if ``text`` is not base64."""
+    n = text.shape[0]
+    # Whole groups of four alphabet characters (all of a clean text but its end) give
+    # three bytes each; the first group with anything else (padding, whitespace, a
+    # bad character) and all after it go symbol by symbol below.
+    start = 0
+    written = 0
+    while start + 4 <= n:
+        a = np.uint32(table[text[start]])
+        b = np.uint32(table[text[start + 1]])
+        c = np.uint32(table[text[start + 2]])
+        d = np.uint32(table[text[start + 3]])
+        if (a | b | c | d) >= 64:
+            break
+        word = (a << 18) | (b << 12) | (c << 6) | d
+        out[written] = word >> 16
+        out[written + 1] = (word >> 8) & 0xFF
+        out[written + 2] = word & 0xFF
+        written += 3
+        start += 4
     acc = 0
     bits = 0
-    written = 0
-    symbols = 0
+    symbols = start
     pads = 0
-    for i in range(text.shape[0]):
+    for i in range(start, n):
         value = table[text[i]]
         if value == _SPACE:
             continue
