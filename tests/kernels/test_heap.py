@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wayplan.kernels.config import CLOSED
-from wayplan.kernels.heap import compact, pop, push
+from wayplan.kernels.heap import compact, pop, push, replace_top
 
 
 def pop_all(hk: np.ndarray, hid: np.ndarray, size: int) -> list[tuple[float, int]]:
@@ -60,6 +60,40 @@ def test_interleaved_pushes_and_pops() -> None:
             size = push(hk, hid, size, key, step)
             shadow.append((key, step))
         assert size == len(shadow)
+
+
+@settings(max_examples=200)
+@given(
+    keys=st.lists(st.integers(0, 60).map(float), min_size=1, max_size=200),
+    steps=st.lists(st.tuples(st.booleans(), st.integers(0, 60)), max_size=300),
+)
+def test_replace_top_is_a_pop_then_a_push(keys: list[float], steps) -> None:
+    """The search swaps its held-back successor for the heap's top in one pass: the
+    popped entry is the minimum and the heap afterwards holds the same entries as a
+    pop then a push (many equal keys)."""
+    hk = np.empty(len(keys) + len(steps) + 1)
+    hid = np.empty(len(hk), dtype=np.int64)
+    size = 0
+    shadow: list[tuple[float, int]] = []
+    for node, key in enumerate(keys):
+        size = push(hk, hid, size, key, node)
+        shadow.append((key, node))
+    for step, (replace, extra) in enumerate(steps, start=len(keys)):
+        top_key = float(hk[0])
+        assert top_key == min(k for k, _ in shadow)
+        if replace and size:
+            new_key = top_key + extra  # never better than the top, as in the search
+            node = replace_top(hk, hid, size, new_key, step)
+            shadow.append((new_key, step))
+        else:
+            size = push(hk, hid, size, float(extra), step)
+            shadow.append((float(extra), step))
+            continue
+        shadow.remove((top_key, int(node)))
+    assert size == len(shadow)
+    popped = pop_all(hk, hid, size)
+    assert [k for k, _ in popped] == sorted(k for k, _ in shadow)
+    assert sorted(popped) == sorted(shadow)
 
 
 def test_compact_keeps_the_best_entry_of_each_open_node() -> None:

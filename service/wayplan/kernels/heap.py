@@ -81,20 +81,14 @@ def sift_down(hk, hid, slot, size):
 
 
 @njit(inline="always", **JIT)
-def pop(hk, hid, size):
-    """Remove the best entry; returns (node, new size).
+def _fill_root(hk, hid, size, key, node):
+    """The root's entry has been taken: put (key, node) among the first ``size``.
 
-    Floyd's order: the hole the root leaves walks down to a leaf along the smallest
-    children, without comparing each level against the entry that will fill it;
-    that entry (the last one, usually among the largest) then moves up from there,
-    usually not at all. The per-level "stop here?" branch of a plain sift-down is
-    the one a predictor gets wrong; on a 1000 x 1000 A* run this pop is ~1.6x faster."""
-    node = hid[0]
-    size -= 1
-    if size == 0:
-        return node, size
-    key = hk[size]
-    last = hid[size]
+    Floyd's order: the hole walks down to a leaf along the smallest children, without
+    comparing each level against the entry that will fill it; that entry (for a pop
+    the last one, usually among the largest) then moves up from there, usually not at
+    all. The per-level "stop here?" branch of a plain sift-down is the one a predictor
+    gets wrong; on a 1000 x 1000 A* run this is ~1.6x faster."""
     slot = 0
     while True:
         first = 4 * slot + 1
@@ -104,8 +98,26 @@ def pop(hk, hid, size):
         hk[slot] = best_key
         hid[slot] = hid[best]
         slot = best
-    sift_up(hk, hid, slot, key, last)
+    sift_up(hk, hid, slot, key, node)
+
+
+@njit(inline="always", **JIT)
+def pop(hk, hid, size):
+    """Remove the best entry; returns (node, new size)."""
+    node = hid[0]
+    size -= 1
+    if size > 0:
+        _fill_root(hk, hid, size, hk[size], hid[size])
     return node, size
+
+
+@njit(inline="always", **JIT)
+def replace_top(hk, hid, size, key, node):
+    """Pop the best entry and push (key, node) (not better than it) in one pass;
+    returns the popped node. ``size`` is unchanged."""
+    top = hid[0]
+    _fill_root(hk, hid, size, key, node)
+    return top
 
 
 @njit(**JIT)

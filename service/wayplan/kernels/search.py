@@ -34,7 +34,7 @@ from wayplan.kernels.config import (
     JIT,
     RUNNING,
 )
-from wayplan.kernels.heap import compact, pop, push
+from wayplan.kernels.heap import compact, pop, push, replace_top
 from wayplan.kernels.layout import put_cell
 from wayplan.kernels.neighbours import move_allowed
 
@@ -108,10 +108,11 @@ def grid_search_slice(
         if best >= 0 and (size == 0 or best_key <= hk[0]):
             cell = best
             best = -1
+        elif best >= 0:
+            # The heap's top beats it: the top comes out and it goes in, in one pass.
+            cell = replace_top(hk, hid, size, best_key, best)
+            best = -1
         else:
-            if best >= 0:
-                size = push(hk, hid, size, best_key, best)
-                best = -1
             if size == 0:
                 state[0] = 0
                 state[1] = expanded
