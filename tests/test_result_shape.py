@@ -149,6 +149,26 @@ def test_model_dump_json_agrees_with_the_wire_encoder(engine: Engine, encoding: 
     assert json.loads(result.model_dump_json()) == json.loads(codec.encode(result))
 
 
+def test_commands_read_back_the_same_from_the_wire_and_fit_the_size_bound(engine: Engine) -> None:
+    cost = open_cost(40, 30)
+    cost[5:25, 20] = LETHAL
+    result = engine.plan(
+        plan_request(
+            cost, {"cell": [2, 15]}, {"cell": [37, 15]},
+            robot={"radius": 0.2}, commands={"rate_hz": 20},
+        )
+    )  # fmt: skip
+    assert result.status == PlanStatus.SUCCEEDED and result.commands is not None
+    body = codec.encode(result)
+    assert json.loads(result.model_dump_json()) == json.loads(body)
+    assert len(body) <= replies.size_bound(result) <= 1.5 * len(body)
+    back = wire_round_trip(result).commands
+    assert np.array_equal(back.commands_array, result.commands.commands_array)
+    assert np.array_equal(back.trajectory_array, result.commands.trajectory_array)
+    first = json.loads(body)["commands"]["commands"][1]
+    assert set(first) == {"t", "linear", "angular"} and set(first["linear"]) == {"x"}
+
+
 def test_nav_msgs_path_is_a_ros_message_with_the_request_frame(engine: Engine) -> None:
     request = plan_request(
         open_cost(12, 10),

@@ -407,10 +407,13 @@ class Engine:
             max_ticks=MAX_COMMAND_TICKS,
             check=lambda: termination.check("simulating the path follower"),
         )
-        collision = run.collision
+        # On the JSON writer's 1 µm grid, as poses are: the same values in process, in a
+        # reply and in a stream.
+        commands, trajectory = on_pose_grid(run.commands), on_pose_grid(run.trajectory)
+        collision = None if run.collision is None else trajectory[-1]
         result.commands = CommandSequence.from_arrays(
-            run.commands,
-            run.trajectory,
+            commands,
+            trajectory,
             rate_hz=spec.rate_hz,
             outcome=run.outcome,
             duration_s=run.duration_s,

@@ -1,8 +1,10 @@
-"""Strict base64 decoding without the GIL, for columns of 10^5..10^6 values.
+"""Base64 without the GIL, for columns of 10^5..10^6 values.
 
-Same rules as ``base64.b64decode(..., validate=True)`` after dropping ASCII whitespace:
-only the standard alphabet, at most two ``=`` and only at the end, a length that is a
-multiple of four.
+Decoding follows the same rules as ``base64.b64decode(..., validate=True)`` after
+dropping ASCII whitespace: only the standard alphabet, at most two ``=`` and only at
+the end, a length that is a multiple of four. Encoding writes the standard alphabet
+with ``=`` padding straight into a caller's buffer (a whole reply's), with no line
+breaks, the text ``base64.b64encode`` gives.
 """
 
 import numpy as np
@@ -18,18 +20,74 @@ TABLE = np.full(256, _BAD, dtype=np.uint8)
 TABLE[np.frombuffer(_ALPHABET, dtype=np.uint8)] = np.arange(64, dtype=np.uint8)
 TABLE[np.frombuffer(b" \t\n\r\v\f", dtype=np.uint8)] = _SPACE
 TABLE[ord("=")] = _PAD
+ALPHABET = np.frombuffer(_ALPHABET, dtype=np.uint8).copy()
+# Two output characters per 12 input bits, stored as one 16-bit word: a quarter of
+# the stores of one character at a time.
+PAIRS = np.empty(2 * 4096, dtype=np.uint8)
+PAIRS[0::2] = np.repeat(ALPHABET, 64)
+PAIRS[1::2] = np.tile(ALPHABET, 64)
+PAIRS16 = PAIRS.view(np.uint16)
+
+
+def encoded_size(count: int) -> int:
+    """Characters of the base64 text of ``count`` bytes."""
+    return 4 * ((count + 2) // 3)
+
+
+@njit(**JIT)
+def b64_encode(data, pairs16, alphabet, out, out16):
+    """The base64 text of the bytes ``data`` into ``out[:encoded_size(len(data))]``;
+    ``out16`` is ``out`` viewed as 16-bit words (it may be unaligned)."""
+    n = data.shape[0]
+    groups = n // 3
+    for k in range(groups):
+        i = 3 * k
+        word = (np.uint32(data[i]) << 16) | (np.uint32(data[i + 1]) << 8) | np.uint32(data[i + 2])
+        out16[2 * k] = pairs16[word >> 12]
+        out16[2 * k + 1] = pairs16[word & 0xFFF]
+    whole = 3 * groups
+    pos = 4 * groups
+    rest = n - whole
+    if rest:
+        word = np.uint32(data[whole]) << 16
+        if rest == 2:
+            word |= np.uint32(data[whole + 1]) << 8
+        out[pos] = alphabet[(word >> 18) & 63]
+        out[pos + 1] = alphabet[(word >> 12) & 63]
+        out[pos + 2] = alphabet[(word >> 6) & 63] if rest == 2 else 61  # "="
+        out[pos + 3] = 61
+        pos += 4
+    return pos
 
 
 @njit(**JIT)
 def b64_decode(text, table, out):
     """Decode the ASCII bytes ``text`` into ``out`` (at least ``len(text) * 3 // 4``
     bytes); returns the number of bytes written, or -1 if ``text`` is not base64."""
+    n = text.shape[0]
+    # Whole groups of four alphabet characters (all of a clean text but its end) give
+    # three bytes each; the first group with anything else (padding, whitespace, a
+    # bad character) and all after it go symbol by symbol below.
+    start = 0
+    written = 0
+    while start + 4 <= n:
+        a = np.uint32(table[text[start]])
+        b = np.uint32(table[text[start + 1]])
+        c = np.uint32(table[text[start + 2]])
+        d = np.uint32(table[text[start + 3]])
+        if (a | b | c | d) >= 64:
+            break
+        word = (a << 18) | (b << 12) | (c << 6) | d
+        out[written] = word >> 16
+        out[written + 1] = (word >> 8) & 0xFF
+        out[written + 2] = word & 0xFF
+        written += 3
+        start += 4
     acc = 0
     bits = 0
-    written = 0
-    symbols = 0
+    symbols = start
     pads = 0
-    for i in range(text.shape[0]):
+    for i in range(start, n):
         value = table[text[i]]
         if value == _SPACE:
             continue
