@@ -6,9 +6,13 @@
     python -m bench http [--quick] [--json OUT]
     python -m bench zenoh [--quick] [--json OUT] [--no-http]
     python -m bench render [--repeat N]
+    python -m bench startup [--repeat N] [--size N]
     python -m bench potential [--repeat N] [--max-iterations K]
     python -m bench step [--quick] [--json OUT] [--no-load]
-    python -m bench stream [--streams N] [--rate HZ] [--seconds S] [--processes P] [--json OUT]
+    python -m bench stream [--quick] [--json OUT] [--robots N] [--processes P] [--path-m M]
+                           [--plan-nice N] [--no-streams]
+    python -m bench http-stream [--streams N] [--rate HZ] [--seconds S] [--processes P]
+                                [--json OUT]
 
 Run from the repository root with the service on the path, e.g.
 ``PYTHONPATH=service:clients:. python -m bench``. Each group is ``main(argv)`` of its
@@ -26,9 +30,11 @@ GROUPS = {
     "http": "bench.http_bench",
     "zenoh": "bench.zenoh_bench",
     "render": "bench.render_bench",
+    "startup": "bench.startup_bench",
     "potential": "bench.potential_bench",
     "step": "bench.step_bench",
     "stream": "bench.stream_bench",
+    "http-stream": "bench.http_stream_bench",
 }
 DEFAULT = "planners"
 

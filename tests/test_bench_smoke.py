@@ -16,9 +16,9 @@ from bench import maps
 from bench.__main__ import GROUPS
 from bench.e2e_bench import EndToEnd, check_reply, long_path_rows, reply_outcome, rows_table
 from bench.http_bench import post_plan
+from bench.http_stream_bench import robot_streams
 from bench.planner_rows import MapRun, map_table
 from bench.planners import Case, make_problem, planner_call
-from bench.stream_bench import robot_streams
 from bench.tables import Column, Report, Table, render_markdown, render_text
 from bench.targets import ratio_target, targets_table
 from bench.timing import Settings
@@ -178,7 +178,42 @@ def test_the_step_group_times_real_ticks_in_process_and_over_http(engine: Engine
     assert len(ticks.decoded[0].scan.ranges) == step_bench.BEAMS
 
 
-def test_a_few_realtime_streams_go_through_the_stream_bench() -> None:
+def test_the_stream_group_runs_a_few_robots_against_a_child_replica() -> None:
+    from bench import stream_bench
+    from bench.tables import render_text
+    from bench.targets import targets_table
+
+    report = {
+        "cpus": 2,
+        "load_average_start": (0.0, 0.0, 0.0),
+        "load_average_end": (0.0, 0.0, 0.0),
+        "commands": stream_bench.commands_cost(1, size=200),
+        "streams": stream_bench.streams(robots=3, processes=1, path_m=1.0, probes=2),
+    }
+    assert report["commands"]["status"] == "SUCCEEDED" and report["commands"]["commands"] > 0
+    streams = report["streams"]
+    assert streams["statuses"] == {"SUCCEEDED": 3}
+    assert streams["commands_received"] == streams["commands_sent"] > 3 * 20
+    assert streams["intervals"] == streams["commands_received"] - 3
+    assert streams["service_lateness"]["fired"] > 0  # one firing may send several commands
+    assert len(stream_bench.targets(report)) == 2
+    render_text(targets_table(stream_bench.targets(report)))
+    stream_bench.print_report(report)
+
+
+def test_a_few_realtime_streams_go_through_the_http_stream_bench() -> None:
     with BackgroundServer(WayplanSettings(zenoh_enabled=False, workers=1)) as server:
         intervals = asyncio.run(robot_streams(server.url, 2, 50.0, 0.3))
     assert len(intervals) >= 4 and all(interval > 0 for _, interval in intervals)
+
+
+def test_the_startup_group_plans_on_the_map_server_files_it_writes(tmp_path) -> None:
+    """The map it writes is the benchmark map (read back through the service's own map
+    file loader), and one timed run of the CLI on a small one goes through."""
+    from bench.startup_bench import main, write_map_server
+    from wayplan.maps import decode_map, load_map_file
+
+    bench_map = maps.random_map(40)
+    grid = decode_map(load_map_file(write_map_server(tmp_path, bench_map)), max_cells=10**6)
+    np.testing.assert_array_equal(grid.cost, bench_map.cost)
+    assert main(["--repeat", "1", "--size", "40"]) in (0, 1)  # a timing, not asserted

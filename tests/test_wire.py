@@ -3,6 +3,7 @@ bound and field downsampling, each against an independent computation."""
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 
@@ -30,6 +31,34 @@ def test_pose_rows_parse_to_within_a_micrometre(values: np.ndarray) -> None:
     assert b"NaN" not in text and b"Infinity" not in text
     assert np.allclose(parse_poses(text), values, rtol=0, atol=1e-6)
     assert len(text) <= wire.json_rows_bound(values, wire.POSE_ROW)
+
+
+def micrometre_text(value: float) -> bytes:
+    """The writer's fixed-point text of ``value``, from Python integers."""
+    scaled = int(np.rint(value * 1e6))
+    whole, frac = divmod(abs(scaled), 10**6)
+    digits = f"{frac:06d}".rstrip("0") or "0"
+    return f"{'-' if scaled < 0 else ''}{whole}.{digits}".encode()
+
+
+# The range the compiled writer takes (beyond it, Python's float repr).
+fixed_point = st.floats(
+    min_value=-wire.FIXED_POINT_LIMIT,
+    max_value=wire.FIXED_POINT_LIMIT,
+    exclude_min=True,
+    exclude_max=True,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 40), st.just(3)), elements=fixed_point))
+def test_pose_rows_are_the_micrometre_text_of_each_value(values: np.ndarray) -> None:
+    """Byte for byte: the sign, the whole part's digits and the trailing zeros are
+    worked out without branches, so each gets an independent check."""
+    expected = b",".join(
+        b'{"x":%s,"y":%s,"yaw":%s}' % tuple(micrometre_text(v) for v in row) for row in values
+    )
+    assert bytes(wire.json_rows(values, wire.POSE_ROW)) == b"[" + expected + b"]"
 
 
 @settings(max_examples=100, deadline=None)
@@ -114,6 +143,21 @@ def test_base64_round_trip_is_exact(values: np.ndarray) -> None:
     text = wire.b64_array(values, "<f8")
     assert len(text) + 2 == wire.b64_size(values.size, "<f8")
     assert np.array_equal(wire.from_b64(text, "<f8", 3), values)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=200), st.sampled_from(["<i4", "<f8", "u1"]))
+def test_the_compiled_base64_part_is_python_base64_in_quotes(data: bytes, dtype: str) -> None:
+    """Every length mod 3 (the padding cases), written at an offset inside a larger
+    buffer as a reply writes it, with the bytes around it untouched."""
+    size = np.dtype(dtype).itemsize
+    values = np.frombuffer(data[: len(data) // size * size], dtype=dtype)
+    part = wire.b64_part(values, dtype)
+    out = np.full(part.bound + 10, 7, dtype=np.uint8)
+    written = part.write(out[5:])
+    assert written == part.bound == wire.b64_size(values.size, dtype)
+    assert out[5 : 5 + written].tobytes() == b'"' + base64.b64encode(values.tobytes()) + b'"'
+    assert (out[:5] == 7).all() and (out[5 + written :] == 7).all()
 
 
 def test_base64_of_the_wrong_length_is_refused() -> None:

@@ -14,6 +14,7 @@ import contextlib
 import json
 import sys
 from collections.abc import Iterator
+from functools import partial
 from typing import Any, NoReturn
 
 from wayplan_sim.mission import MODES
@@ -207,16 +208,14 @@ def _client(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def command_stream(args: argparse.Namespace, client: Any) -> Any:
-    """The stream mode's commands for this transport.
+    """The stream mode's commands for this transport, streamed by the service: over
+    HTTP ``client.plan_events`` (``POST /v1/plan/stream``), over Zenoh the robot
+    channel of ``args.robot_id`` (``path``, then ``cmd_vel``) through ``client.drive``."""
+    from wayplan_sim.stream import http_item, service_stream, zenoh_item
 
-    Both transports plan with ``commands`` and replay the returned sequence here, at
-    its times. This is the one place a service-side stream plugs in: over HTTP
-    ``client.plan_events`` (``POST /v1/plan/stream``), over Zenoh the client's robot
-    stream for ``args.robot_id`` (``path``, then ``cmd_vel`` paced by the service),
-    each adapted to yield :mod:`wayplan_sim.stream` items."""
-    from wayplan_sim.stream import paced_plan_commands
-
-    return paced_plan_commands(client.plan, args.speedup)
+    if args.transport == "zenoh":
+        return service_stream(partial(client.drive, args.robot_id), zenoh_item, args.speedup)
+    return service_stream(client.plan_events, http_item, args.speedup)
 
 
 def _outcome_text(args: argparse.Namespace, mission: Any, outcome: Any) -> str:

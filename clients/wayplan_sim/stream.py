@@ -2,11 +2,10 @@
 request that asks for ``commands`` into the planned path, then one Twist per control
 tick, then the end of the stream.
 
-``paced_plan_commands`` is the one every transport can give today: one plan call (HTTP
-or Zenoh ``plan``) returns the whole command sequence, and the robot replays it at its
-times. A service-side stream (``HttpClient.plan_events`` over ``/v1/plan/stream``, or
-the Zenoh robot channel's ``cmd_vel``) is another ``CommandStream``: it yields the same
-items as they arrive, and the robot's loop does not change.
+``service_stream`` is the service's own stream (``HttpClient.plan_events`` over
+``/v1/plan/stream``, or the Zenoh robot channel's ``cmd_vel`` through
+``ZenohClient.drive``): the same items as they arrive, whichever the transport, so the
+robot's loop does not change.
 """
 
 from __future__ import annotations
@@ -65,24 +64,73 @@ class Pacer:
                 time.sleep(delay)
 
 
-def paced_plan_commands(plan: Callable[[dict[str, Any]], Any], speedup: float) -> CommandStream:
-    """A CommandStream over one ``plan`` call (a client's ``plan``): the result's
-    ``commands`` replayed at their times, ``speedup`` times real time (0: at once)."""
+def _streamed_request(request: dict[str, Any], realtime: bool) -> dict[str, Any]:
+    commands = dict(request.get("commands") or {})
+    commands["realtime"] = realtime
+    return {**request, "commands": commands}
+
+
+def _ended(status: str, message: str) -> Ended:
+    # The service drives only a plan whose rollout reached the goal (SUCCEEDED).
+    return Ended("REACHED" if status == "SUCCEEDED" else status, message)
+
+
+def http_item(item: Any) -> StreamItem | None:
+    """An item of ``HttpClient.plan_events`` as a stream item (None: accepted, progress)."""
+    from wayplan.models import PlanResult, StreamDone, TimedTwist
+
+    if isinstance(item, PlanResult):
+        return Planned(item)
+    if isinstance(item, TimedTwist):
+        return Command(item.t, Twist(item.linear.x, item.angular.z))
+    if isinstance(item, StreamDone):
+        return _ended(item.status, item.message)
+    return None
+
+
+def zenoh_item(item: Any) -> StreamItem | None:
+    """An item of ``ZenohClient.drive`` as a stream item (None: the ACCEPTED status)."""
+    from wayplan.models import PlanResult
+    from wayplan.transports.zenoh.protocol import STATUS_ACCEPTED, RobotStatus
+    from wayplan_client.zenoh_drive import StreamCommand
+
+    if isinstance(item, PlanResult):
+        return Planned(item)
+    if isinstance(item, StreamCommand):
+        return Command(item.t or 0.0, Twist(item.linear, item.angular))
+    if isinstance(item, RobotStatus) and item.status != STATUS_ACCEPTED:
+        return _ended(item.status, item.message)
+    return None
+
+
+def service_stream(
+    events: Callable[[dict[str, Any]], Iterator[Any]],
+    to_item: Callable[[Any], StreamItem | None],
+    speedup: float,
+) -> CommandStream:
+    """A CommandStream over a service-side stream, ``events(request)`` (items turned
+    into stream items by ``to_item``: ``http_item`` or ``zenoh_item``). At ``speedup``
+    1 the service paces the commands (``commands.realtime``); otherwise it sends them at
+    once and they are replayed here at their times, ``speedup`` times real time (0: at
+    once)."""
+    realtime = speedup == 1.0
 
     def stream(request: dict[str, Any]) -> Iterator[StreamItem]:
-        result = plan(request)
-        yield Planned(result)
-        sequence = result.commands
-        status = str(getattr(result.status, "value", result.status))
-        if sequence is None or status != "SUCCEEDED":
-            # No path, or one the service predicts the robot cannot drive safely.
-            yield Ended(status, result.message or "")
-            return
-        pacer = Pacer(speedup)
-        for t, v, w in sequence.commands.array.tolist():
-            pacer.wait(t)
-            yield Command(t, Twist(v, w))
-        yield Ended(sequence.outcome)
+        pacer = None if realtime else Pacer(speedup)
+        items = events(_streamed_request(request, realtime))
+        try:
+            for raw in items:
+                item = to_item(raw)
+                if isinstance(item, Command) and pacer is not None:
+                    pacer.wait(item.t)
+                if item is not None:
+                    yield item
+                if isinstance(item, Ended):
+                    return
+        finally:
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()  # early: the service stops the stream
 
     return stream
 
@@ -94,5 +142,7 @@ __all__ = [
     "Pacer",
     "Planned",
     "StreamItem",
-    "paced_plan_commands",
+    "http_item",
+    "service_stream",
+    "zenoh_item",
 ]

@@ -8,6 +8,7 @@ failures into result statuses.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -19,8 +20,6 @@ from typing import Any
 import numpy as np
 
 from wayplan import maps, paths, replies
-from wayplan.avoiders import registry as avoider_registry
-from wayplan.avoiders.base import StepInput
 from wayplan.avoiders.state import StateSigner
 from wayplan.errors import (
     GoalOutsideMap,
@@ -34,8 +33,6 @@ from wayplan.follower import LIMIT_NAMES, FollowerParams, rollout_on_grid
 from wayplan.graph import Graph
 from wayplan.grid import Grid, clamp_cell
 from wayplan.kernels.poses import cell_centres, finish_poses
-from wayplan.kinematics import Limits, limit_command
-from wayplan.kinematics import Twist as Velocity2D
 from wayplan.models import (
     MAX_COMMAND_TICKS,
     AvoiderInfo,
@@ -66,7 +63,6 @@ from wayplan.planners import registry
 from wayplan.planners.base import GraphProblem, GridProblem, PlannerOutput, Problem, Termination
 from wayplan.planners.grid_problem import Endpoint, GridRules, grid_problem
 from wayplan.planners.grid_problem import nearest_traversable as nearest_traversable
-from wayplan.scans import read_scan
 from wayplan.settings import WayplanSettings
 from wayplan.wire import POSE_DECIMALS, downsample_field, on_pose_grid
 
@@ -126,6 +122,8 @@ class Engine:
         return maps.builtin_maps()
 
     def avoiders(self) -> list[AvoiderInfo]:
+        from wayplan.avoiders import registry as avoider_registry
+
         return [
             AvoiderInfo(
                 name=spec.name,
@@ -142,6 +140,14 @@ class Engine:
         """One control step of an online avoider. The avoider's memory comes in and goes
         out in the signed ``state``; the command is kept within the robot's speed limits
         and, from the current velocity, within its accelerations over ``dt``."""
+        # The online stack loads with the first step: a process that only plans (the
+        # CLI) does not pay for it.
+        from wayplan.avoiders import registry as avoider_registry
+        from wayplan.avoiders.base import StepInput
+        from wayplan.kinematics import Limits, limit_command
+        from wayplan.kinematics import Twist as Velocity2D
+        from wayplan.scans import read_scan
+
         started = time.perf_counter()
         spec = avoider_registry.get(request.avoider)
         options = spec.parse_options(request.options)
@@ -401,10 +407,13 @@ class Engine:
             max_ticks=MAX_COMMAND_TICKS,
             check=lambda: termination.check("simulating the path follower"),
         )
-        collision = run.collision
+        # On the JSON writer's 1 µm grid, as poses are: the same values in process, in a
+        # reply and in a stream.
+        commands, trajectory = on_pose_grid(run.commands), on_pose_grid(run.trajectory)
+        collision = None if run.collision is None else trajectory[-1]
         result.commands = CommandSequence.from_arrays(
-            run.commands,
-            run.trajectory,
+            commands,
+            trajectory,
             rate_hz=spec.rate_hz,
             outcome=run.outcome,
             duration_s=run.duration_s,
@@ -549,11 +558,13 @@ class Engine:
 
     def warmup(self) -> None:
         """Compile (or load from the numba cache) every kernel, so no request pays for it."""
+        from wayplan import render
         from wayplan.planners.warmup import warm_every_planner
 
         warm_every_planner()
         _warm_inflation()
         paths.warm()
+        render.warm()  # pictures (Accept: image/png)
         for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
             self._warm_result(form)
         # The path follower (plan commands, the follow avoider): its first rollout would
@@ -576,22 +587,25 @@ class Engine:
 
     def warm_up_for(self, request: PlanRequest) -> None:
         """Do the one-off work of a first ``request`` in a process ahead of it: load the
-        kernels it will run (search, inflation, smoothing, result), generate its builtin
-        map. Its planning time then measures planning alone."""
-        from wayplan.planners.warmup import warm_planner
+        kernels it will run, and no others (map decoding, inflation, search, smoothing,
+        result), generate its builtin map. Its planning time then measures planning
+        alone. (Encoding the reply, ``wayplan.replies``, is the transport's work.)"""
+        from wayplan.planners.warmup import Shape, warm_map_decoding, warm_planner
 
         spec = registry.get(request.planner)
-        kind = "graph" if request.map.kind == "graph" else "grid"
-        warm_planner(spec, spec.parse_options(request.options), kinds=[kind])
+        shape = Shape.of(request)
+        warm_map_decoding(request.map)
         if isinstance(request.map, BuiltinMap):
             maps.builtin.builtin_grid(request.map.name)  # generated once per process
-        if request.robot.radius > 0:
+        if shape.kind == "grid" and shape.radius > 0 and not spec.capabilities.body:
             _warm_inflation()
-        if request.smoothing != "none" or request.max_segment_m is not None:
-            paths.warm()
-        self._warm_result(
-            {"path_encoding": request.path_encoding, "path_format": request.path_format}
-        )
+        options = spec.parse_options(request.options)
+        for problem, output in warm_planner(spec, options, shapes=[shape]):
+            # Built as this request's result will be (smoothing, resampling, path form):
+            # the same result kernels, with the same signatures.
+            result = PlanResult(status=PlanStatus.SUCCEEDED, planner=spec.name)
+            with contextlib.suppress(PlanningFailure):
+                self._fill_path(result, problem, output, request)
 
 
 def _warm_inflation() -> None:

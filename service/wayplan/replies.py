@@ -23,7 +23,8 @@ from wayplan.models import (
     planar_quaternion,
 )
 
-# Bytes of the path object's keys and punctuation, and of a result's "path"/"field" keys.
+# Bytes of the path object's keys and punctuation, and of a result's "path", "field"
+# and "commands" keys.
 _FIXED = 256
 
 
@@ -33,91 +34,69 @@ def _nav_values(path: NavPath) -> np.ndarray:
     return np.column_stack([poses[:, 0], poses[:, 1], qz, qw])
 
 
-def _pieces(path: PathModel | NavPath, *, measure: bool) -> list[bytes] | int:
-    """The path object's JSON in pieces, or (``measure``) a bound on its length."""
+Piece = bytes | wire.Part
+
+
+def _pieces(path: PathModel | NavPath) -> list[Piece]:
+    """The path object's JSON in pieces: text, and Parts for what is map-sized."""
     if isinstance(path, NavPath):
-        header = path.header.model_dump_json().encode()
-        values = _nav_values(path)
-        if measure:
-            return _FIXED + len(header) + wire.json_rows_bound(values, wire.NAV_POSE_ROW)
         return [
             b'{"header":',
-            header,
+            path.header.model_dump_json().encode(),
             b',"poses":',
-            wire.json_rows(values, wire.NAV_POSE_ROW),
+            wire.json_rows_part(_nav_values(path), wire.NAV_POSE_ROW),
             b"}",
         ]
-    nodes = _nodes_text(path.nodes, measure=measure)
     cells, poses = path.cells_array, path.poses_array
     if path.encoding == "base64":
-        if measure:
-            assert isinstance(nodes, int)
-            return (
-                _FIXED + nodes + wire.b64_size(cells.size, "<i4") + wire.b64_size(poses.size, "<f8")
-            )
-        cells_text = b'"' + wire.b64_array(cells, "<i4").encode() + b'"'
-        poses_text = b'"' + wire.b64_array(poses, "<f8").encode() + b'"'
+        cells_part = wire.b64_part(cells, "<i4")
+        poses_part = wire.b64_part(poses, "<f8")
     else:
-        if measure:
-            assert isinstance(nodes, int)
-            return (
-                _FIXED
-                + nodes
-                + wire.json_rows_bound(cells, wire.CELL_ROW)
-                + wire.json_rows_bound(poses, wire.POSE_ROW)
-            )
-        cells_text = wire.json_rows(cells, wire.CELL_ROW)
-        poses_text = wire.json_rows(poses, wire.POSE_ROW)
+        cells_part = wire.json_rows_part(cells, wire.CELL_ROW)
+        poses_part = wire.json_rows_part(poses, wire.POSE_ROW)
     return [
         b'{"encoding":"',
         path.encoding.encode(),
         b'","cells":',
-        cells_text,
+        cells_part,
         b',"poses":',
-        poses_text,
+        poses_part,
         b',"nodes":',
-        nodes,
+        _nodes_piece(path.nodes),
         b"}",
     ]
 
 
-def _nodes_text(nodes: Any, *, measure: bool) -> bytes | memoryview | int:
-    """A graph path's node ids as JSON, or (``measure``) a bound on its length: int ids
-    (an array) through the row writer, others (strings) through ``json``."""
+def _nodes_piece(nodes: Any) -> Piece:
+    """A graph path's node ids as JSON: int ids (an array) through the row writer,
+    others (strings) through ``json``."""
     if isinstance(nodes, wire.Rows):
-        if measure:
-            return wire.json_rows_bound(nodes.array, wire.ID_ROW)
-        return wire.json_rows(nodes.array, wire.ID_ROW)
-    text = wire.json_text(nodes)
-    return len(text) if measure else text
+        return wire.json_rows_part(nodes.array, wire.ID_ROW)
+    return wire.json_text(nodes)
+
+
+def _bound(pieces: list[Piece]) -> int:
+    return sum(p.bound if isinstance(p, wire.Part) else len(p) for p in pieces)
+
+
+def _commands_pieces(commands: CommandSequence | None) -> list[Piece]:
+    """The commands object's JSON in pieces: the small fields from pydantic, the
+    commands and the trajectory from the row writer."""
+    if commands is None:
+        return [b"null"]
+    head = commands.model_dump_json(exclude={"commands", "trajectory"}).encode()
+    return [
+        head[:-1],
+        b',"commands":',
+        wire.json_rows_part(commands.commands_array, wire.COMMAND_ROW),
+        b',"trajectory":',
+        wire.json_rows_part(commands.trajectory_array, wire.TIMED_POSE_ROW),
+        b"}",
+    ]
 
 
 def _head(result: PlanResult) -> bytes:
     return result.model_dump_json(exclude={"path", "field", "commands"}).encode()
-
-
-def _commands_pieces(commands: CommandSequence | None, *, measure: bool) -> list[bytes] | int:
-    """The commands object's JSON in pieces (rows from the compiled writer), or
-    (``measure``) a bound on its length."""
-    if commands is None:
-        return 4 if measure else [b"null"]
-    head = commands.model_dump_json(exclude={"commands", "trajectory"}).encode()
-    rows, poses = commands.commands_array, commands.trajectory_array
-    if measure:
-        return (
-            _FIXED
-            + len(head)
-            + wire.json_rows_bound(rows, wire.COMMAND_ROW)
-            + wire.json_rows_bound(poses, wire.TIMED_POSE_ROW)
-        )
-    return [
-        head[:-1],
-        b',"commands":',
-        wire.json_rows(rows, wire.COMMAND_ROW),
-        b',"trajectory":',
-        wire.json_rows(poses, wire.TIMED_POSE_ROW),
-        b"}",
-    ]
 
 
 def _field_json(field: DistanceField | None) -> bytes:
@@ -127,30 +106,30 @@ def _field_json(field: DistanceField | None) -> bytes:
 def size_bound(result: PlanResult, field_samples: int = 0) -> int:
     """At least ``len(encode(result))`` once a field of ``field_samples`` values (if
     any) is added; within a few percent of it for long paths."""
-    path = _pieces(result.path, measure=True)
-    assert isinstance(path, int)
     field = _FIXED + wire.b64_size(field_samples, "<f4") if field_samples else 0
-    commands = _commands_pieces(result.commands, measure=True)
-    assert isinstance(commands, int)
-    return len(_head(result)) + path + field + commands + _FIXED
+    commands = _FIXED + _bound(_commands_pieces(result.commands))
+    return len(_head(result)) + _FIXED + _bound(_pieces(result.path)) + field + commands
 
 
 def encode(result: PlanResult) -> bytes:
     """``result`` as its JSON reply."""
-    path = _pieces(result.path, measure=False)
-    assert isinstance(path, list)
-    commands = _commands_pieces(result.commands, measure=False)
-    assert isinstance(commands, list)
+    return encode_view(result).tobytes()
+
+
+def encode_view(result: PlanResult) -> memoryview:
+    """``result`` as its JSON reply, written into one buffer (each map-sized part once,
+    in place) and handed out as it is: a transport that takes any bytes-like body
+    saves a copy of a reply that can be tens of MB."""
     head = _head(result)
-    return b"".join(
-        [
-            head[:-1],
-            b',"path":',
-            *path,
-            b',"field":',
-            _field_json(result.field),
-            b',"commands":',
-            *commands,
-            b"}",
-        ]
-    )
+    pieces = [head[:-1], b',"path":', *_pieces(result.path)]
+    pieces += [b',"field":', _field_json(result.field)]
+    pieces += [b',"commands":', *_commands_pieces(result.commands), b"}"]
+    out = np.empty(_bound(pieces), dtype=np.uint8)
+    pos = 0
+    for piece in pieces:
+        if isinstance(piece, wire.Part):
+            pos += piece.write(out[pos:])
+        else:
+            out[pos : pos + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
+            pos += len(piece)
+    return memoryview(out[:pos])
