@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from reference.closed_loop import ROBOT, Run, drive, engine_stepper
 from reference.scans import (
@@ -434,11 +434,16 @@ def test_random_scenes_of_well_parted_discs_are_crossed(
     start and goal, clear of both."""
     rng = np.random.default_rng(seed)
     discs: list[list[float]] = []
-    while len(discs) < 3:
+    # Two discs can leave no room for a third: a bounded number of draws, then the
+    # example is rejected (an unbounded loop here once hung the suite).
+    for _ in range(2000):
         c = [rng.uniform(1.5, 6.5), rng.uniform(-1.5, 1.5), rng.uniform(0.3, 1.0)]
         parted = all(math.dist(c[:2], d[:2]) > c[2] + d[2] + 1.2 for d in discs)
         if parted and math.dist(c[:2], (8, 0)) > c[2] + 0.4 and math.hypot(*c[:2]) > c[2] + 0.4:
             discs.append(c)
+            if len(discs) == 3:
+                break
+    assume(len(discs) == 3)
     goal = (8.0, 0.0)
     run = drive(
         engine_stepper(engine),
