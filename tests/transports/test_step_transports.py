@@ -271,17 +271,18 @@ def test_robot_step_channel_publishes_cmd_vel_and_status(session) -> None:
     statuses: list[dict] = []
     got = threading.Event()
 
-    def on_cmd(sample: zenoh.Sample) -> None:
-        commands.append(json.loads(sample.payload.to_bytes()))
+    # One subscriber for the robot's keys: zenoh-python calls each subscriber from its
+    # own thread, so only one subscriber sees cmd_vel and the status in the order they
+    # were published (docs/zenoh.md tells robots the same).
+    def on_robot(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if key.endswith("/cmd_vel"):
+            commands.append(json.loads(sample.payload.to_bytes()))
+        elif key.endswith("/step/status"):
+            statuses.append(json.loads(sample.payload.to_bytes()))
+            got.set()
 
-    def on_status(sample: zenoh.Sample) -> None:
-        statuses.append(json.loads(sample.payload.to_bytes()))
-        got.set()
-
-    subs = [
-        session.declare_subscriber("wayplan/robot/rs1/cmd_vel", on_cmd),
-        session.declare_subscriber("wayplan/robot/rs1/step/status", on_status),
-    ]
+    subs = [session.declare_subscriber("wayplan/robot/rs1/**", on_robot)]
     try:
         # Until the subscriptions have reached the replica a publication may go unseen:
         # send the step again (bounded) until its status arrives.
