@@ -15,7 +15,7 @@ import logging
 import re
 import statistics
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import httpx
@@ -31,6 +31,7 @@ from wayplan.transports.http.events import NotAcceptable, stream_format
 from wayplan.transports.zenoh.protocol import Accepted, Progress
 
 from .conftest import MiB, grid_spec
+from .polling import wait_for
 from .test_http import error_of
 
 STREAM = "/v1/plan/stream"
@@ -68,16 +69,6 @@ def http(server: BackgroundServer) -> Iterator[httpx.Client]:
 def status(http: httpx.Client) -> tuple[int, int]:
     reply = http.get("/v1/status").json()
     return reply["plans_in_flight"], reply["streams_open"]
-
-
-def wait_for(condition: Callable[[], bool], timeout_s: float) -> float | None:
-    """Seconds until ``condition()`` held (polled every 10 ms), None on timeout."""
-    started = time.monotonic()
-    while not condition():
-        if time.monotonic() - started > timeout_s:
-            return None
-        time.sleep(0.01)
-    return time.monotonic() - started
 
 
 # ------------------------------------------------------------- requests

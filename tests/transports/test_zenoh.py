@@ -297,6 +297,8 @@ def test_full_pool_answers_busy_at_once() -> None:
             engine.gate.set()
             worker.join(20.0)
             assert result_of(first)["status"] == "SUCCEEDED"
+            # The worker frees its slot just after its last reply is out.
+            assert tiny.transport.wait_idle(5.0)
             again = replies(plain, "wayplan/replica/tiny/plan", DEMO_PLAN)
             assert result_of(again)["status"] == "SUCCEEDED"
         finally:

@@ -28,6 +28,7 @@ from wayplan.models import PlanRequest
 from wayplan.transports.zenoh.protocol import owner
 from wayplan_client import PlanResult, RobotStatus, StreamCommand, WayplanError, ZenohClient
 
+from .polling import wait_for
 from .zenoh_harness import (
     GatedEngine,
     InProcessReplica,
@@ -339,6 +340,9 @@ def test_a_newer_request_supersedes_one_planning_or_queued(gated) -> None:
         first = tape.wait_final("planning-1", 5.0)  # superseded at once, still planning
         assert first["status"] == "SUPERSEDED" and first["commands_sent"] == 0
         session.put(key, json.dumps(stream_request("last-1", SHORT, realtime=False)))
+        # Open the gate only once the replica has taken last-1 (it supersedes queued-1
+        # before it is admitted): else the freed worker may start queued-1 first.
+        assert wait_for(lambda: replica.pool.in_flight == 3, 10.0) is not None
         engine.gate.set()
         assert tape.wait_final("queued-1")["status"] == "SUPERSEDED"
         assert tape.wait_final("last-1")["status"] == "SUCCEEDED"

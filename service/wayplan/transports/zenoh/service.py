@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import threading
 
 import zenoh
 
@@ -21,14 +20,11 @@ def run_zenoh_service(settings: WayplanSettings) -> None:
     """Serve Zenoh only (``wayplan serve --no-http``) until SIGTERM or SIGINT."""
     configure_logging(settings)
     zenoh.try_init_log_from_env()
-    stop = threading.Event()
-    received: list[str] = []
-
-    def on_signal(sig: int, _frame: object) -> None:
-        received.append(signal.Signals(sig).name)
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
+    # The signals are blocked in every thread (threads inherit the mask, so this comes
+    # before any starts) and taken synchronously by sigwait: a Python handler calling
+    # Event.set() could deadlock on the lock the main thread holds inside Event.wait().
+    stopping = {signal.SIGTERM, signal.SIGINT}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, stopping)
     try:
         engine = Engine(settings)
         engine.warmup()  # compile or load every kernel before the token says "alive"
@@ -36,14 +32,9 @@ def run_zenoh_service(settings: WayplanSettings) -> None:
             transport = ZenohTransport(settings, engine, pool)
             transport.start()
             try:
-                stop.wait()
+                received = signal.Signals(signal.sigwait(stopping)).name
             finally:
                 transport.close(grace_s=settings.shutdown_grace_s)
-        log.info(
-            "wayplan stopped on %s: zenoh replica %s closed",
-            received[0] if received else "shutdown",
-            settings.replica_id,
-        )
+        log.info("wayplan stopped on %s: zenoh replica %s closed", received, settings.replica_id)
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
