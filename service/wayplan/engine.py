@@ -559,11 +559,13 @@ class Engine:
     def warmup(self) -> None:
         """Compile (or load from the numba cache) every kernel, so no request pays for it."""
         from wayplan import render
+        from wayplan.maps import graph_rows
         from wayplan.planners.warmup import warm_every_planner
 
         warm_every_planner()
         _warm_inflation()
         paths.warm()
+        graph_rows.warm()  # a large graph's rows, read before validation
         render.warm()  # pictures (Accept: image/png)
         for form in ({}, {"path_encoding": "base64"}, {"path_format": "nav_msgs"}):
             self._warm_result(form)

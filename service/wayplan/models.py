@@ -200,6 +200,10 @@ CostColumn = Annotated[
 class GraphNodeColumns(_Model):
     """The columnar node form: ``id[i]`` is at ``(x[i], y[i])``; x and y both or neither."""
 
+    # A large body's row lists are read straight into this form (and the edges' into
+    # GraphEdgeColumns) as numpy columns by maps/graph_rows.py: in the service a
+    # column may also be an ndarray.
+
     id: IdColumn
     x: FloatColumn | None = None
     y: FloatColumn | None = None

@@ -3,6 +3,10 @@
 # cache: compiled code persists across processes (NUMBA_CACHE_DIR); nogil: a
 # thread pool runs kernels on both cores at once.
 JIT = {"cache": True, "nogil": True}
+# For kernels that allocate nothing: no reference counting. Otherwise every array
+# handed to a helper costs an NRT incref/decref call pair, even inlined: on the JSON
+# row scan (kernels/jsonscan.py) that was 5 times the time of the scan itself.
+JIT_NO_NRT = {**JIT, "_nrt": False}
 
 # Kernel return codes.
 RUNNING = 0  # budget spent, call again

@@ -19,7 +19,8 @@ from wayplan.graph import Graph, NodeIndex, id_array
 from wayplan.kernels.b64 import decode_base64
 from wayplan.models import GraphEdgeColumns, GraphMap, GraphNodeColumns
 
-Column = list | str | None
+# ndarray: rows the wire scanner read into columns (maps/graph_rows.py).
+Column = list | str | np.ndarray | None
 _QUOTE_CHARS = 40
 
 
@@ -97,7 +98,7 @@ def _unpack(column: str, dtype: type, field: str) -> np.ndarray:
 def _ids(column: Column, field: str) -> np.ndarray:
     if isinstance(column, str):
         return _unpack(column, np.int64, field)
-    return id_array(column or [])
+    return id_array([] if column is None else column)
 
 
 def _floats(column: Column, field: str) -> np.ndarray:

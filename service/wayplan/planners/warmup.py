@@ -63,7 +63,9 @@ class Shape:
         return cls("grid", radius=robot.radius, footprint=robot.footprint_array)
 
 
-def _ints(ids: list) -> bool:
+def _ints(ids: list | np.ndarray) -> bool:
+    if isinstance(ids, np.ndarray):  # rows read by the wire scanner: int64 ids
+        return ids.dtype == np.int64
     return all(isinstance(i, int) and not isinstance(i, bool) for i in ids)
 
 

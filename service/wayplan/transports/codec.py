@@ -10,7 +10,8 @@ from pydantic import BaseModel, ValidationError
 
 from wayplan import replies
 from wayplan.errors import ErrorCode, InvalidRequest, RequestError
-from wayplan.models import PlanResult
+from wayplan.maps.graph_rows import lift_graph_rows
+from wayplan.models import PlanRequest, PlanResult
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -29,6 +30,11 @@ def decode(model: type[M], payload: bytes | str | dict) -> M:
     The text is parsed first (``pydantic_core.from_json``) and the objects validated
     after: on a body of long base64 strings (a graph's columns) that is half the time
     of ``model_validate_json``, and two shorter stretches holding the GIL, not one."""
+    rows = None
+    if model is PlanRequest and isinstance(payload, bytes | bytearray | memoryview):
+        lifted = lift_graph_rows(payload)  # a large graph's rows, without the GIL
+        if lifted is not None:
+            payload, rows = lifted
     if not isinstance(payload, dict):
         try:
             payload = pydantic_core.from_json(payload)
@@ -36,7 +42,7 @@ def decode(model: type[M], payload: bytes | str | dict) -> M:
             details = [{"loc": [], "msg": f"Invalid JSON: {exc}"[:200], "type": "json_invalid"}]
             raise InvalidRequest("the body is not valid JSON", details) from None
     try:
-        return model.model_validate(payload)
+        validated = model.model_validate(payload)
     except ValidationError as exc:
         details = validation_details(exc)
         if details and details[0]["type"] == "json_invalid":
@@ -44,6 +50,9 @@ def decode(model: type[M], payload: bytes | str | dict) -> M:
         raise InvalidRequest(f"invalid {model.__name__}", details) from None
     except UnicodeDecodeError:
         raise InvalidRequest("the body is not UTF-8 JSON") from None
+    if rows is not None:
+        rows.restore(validated)
+    return validated
 
 
 def error_body(exc: Exception) -> dict[str, Any]:
