@@ -83,6 +83,7 @@ class RowTemplate:
         self.template = np.frombuffer(b"".join(encoded), dtype=np.uint8).copy()
         self.offsets = np.cumsum([0, *map(len, encoded)]).astype(np.int64)
         self.decimals = np.asarray(decimals, dtype=np.int64)
+        self.scales = 10**self.decimals
         self.fixed_bytes = int(self.offsets[-1])
 
 
@@ -157,7 +158,7 @@ class _RowsPart(Part):
     def write(self, out: np.ndarray) -> int:
         row = self.row
         written = write_rows(
-            self.values, row.decimals, row.template, row.offsets, out, self.row_bound
+            self.values, row.decimals, row.scales, row.template, row.offsets, out, self.row_bound
         )
         assert written >= 0, "the bound is an upper bound"
         return written

@@ -12,6 +12,7 @@ JIT_NO_NRT = {**JIT, "_nrt": False}
 RUNNING = 0  # budget spent, call again
 FOUND = 1  # goal reached
 EXHAUSTED = 2  # nothing left to expand: no path
+HEAP_FULL = 3  # the caller compacts the heap (kernels/heap.py), then calls again
 
 # Padded cell codes: 0..252 is the traversal cost of entering the cell. A search
 # owns its padded copy and marks expanded cells CLOSED in it, so one byte load

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT, JIT_NO_NRT
 
 COMMA = 44
 DOT = 46
@@ -127,10 +127,11 @@ def column_extent(values: np.ndarray) -> tuple[np.ndarray, bool]:
     return extent, finite
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def write_rows(
     values: np.ndarray,  # (n, k) float64
     decimals: np.ndarray,  # (k,) int64, 0..9
+    scales: np.ndarray,  # (k,) int64, 10 ** decimals
     template: np.ndarray,  # uint8, the k + 1 pieces back to back
     offsets: np.ndarray,  # (k + 2,) int64: piece j is template[offsets[j]:offsets[j + 1]]
     out: np.ndarray,  # uint8, the buffer
@@ -138,9 +139,6 @@ def write_rows(
 ) -> int:
     """Write ``[row,...]`` into ``out``; the byte count, or -1 if ``out`` is too small."""
     n, k = values.shape
-    scales = np.empty(k, dtype=np.int64)
-    for j in range(k):
-        scales[j] = 10 ** decimals[j]
     if out.size < 2:
         return -1
     pos = 0

@@ -16,6 +16,10 @@ goal (larger g) comes first, which on open maps sends A* straight at the goal. I
 makes the search weighted A* with epsilon 1 + 2**-40, so a path can exceed the
 optimum by at most 1e-12 relative (far below the scenarios' printed precision).
 With a consistent heuristic a node is never reopened.
+
+The expansion loop allocates nothing, so it is compiled without reference counting
+(about a quarter of its time on long paths): when its heap fills it returns HEAP_FULL
+and ``grid_search_slice`` compacts the heap, which allocates, and resumes it.
 """
 
 import math
@@ -31,7 +35,9 @@ from wayplan.kernels.config import (
     H_EUCLIDEAN,
     H_MANHATTAN,
     H_OCTILE,
+    HEAP_FULL,
     JIT,
+    JIT_NO_NRT,
     RUNNING,
 )
 from wayplan.kernels.heap import compact, pop, push, replace_top
@@ -64,8 +70,8 @@ def search_start(start, key, g, hk, hid, state):
     state[1] = 0
 
 
-@njit(**JIT)
-def grid_search_slice(
+@njit(**JIT_NO_NRT)
+def _grid_search_run(
     cells,  # uint8 padded flat grid: entry cost 0..252, BLOCKED, or CLOSED (written here)
     cost_per_unit,  # cost_scale / 252: a step into cost c is length * (1 + c * this)
     padded_width,
@@ -101,9 +107,13 @@ def grid_search_slice(
     best = -1
     best_key = 0.0
     while True:
-        if steps >= budget:
+        if steps >= budget or size + moves > capacity:
             if best >= 0:
                 size = push(hk, hid, size, best_key, best)
+            if steps < budget:  # no room for an expansion's pushes
+                state[0] = size
+                state[1] = expanded
+                return HEAP_FULL
             break
         if best >= 0 and (size == 0 or best_key <= hk[0]):
             cell = best
@@ -127,8 +137,6 @@ def grid_search_slice(
             state[0] = size
             state[1] = expanded
             return FOUND
-        if size + moves + 1 > capacity:
-            size = compact(hk, hid, size, cells)
         g_cell = g[cell]
         cy = cell // padded_width
         cx = cell - cy * padded_width - goal_x
@@ -160,6 +168,62 @@ def grid_search_slice(
     state[0] = size
     state[1] = expanded
     return RUNNING
+
+
+@njit(**JIT)
+def grid_search_slice(
+    cells,
+    cost_per_unit,
+    padded_width,
+    offsets,
+    move_dx,
+    move_dy,
+    lengths,
+    side_a,
+    side_b,
+    diagonal_rule,
+    goal,
+    weight,
+    kind,
+    g,
+    came,
+    hk,
+    hid,
+    state,
+    budget,
+):
+    """Expand up to ``budget`` cells (see ``_grid_search_run`` for the arguments),
+    compacting the heap whenever it fills; RUNNING, FOUND or EXHAUSTED."""
+    left = budget
+    while True:
+        before = state[1]
+        status = _grid_search_run(
+            cells,
+            cost_per_unit,
+            padded_width,
+            offsets,
+            move_dx,
+            move_dy,
+            lengths,
+            side_a,
+            side_b,
+            diagonal_rule,
+            goal,
+            weight,
+            kind,
+            g,
+            came,
+            hk,
+            hid,
+            state,
+            left,
+        )
+        if status != HEAP_FULL:
+            return status
+        state[0] = compact(hk, hid, state[0], cells)
+        left -= state[1] - before  # one budget for the slice, not one per compaction
+        if left <= 0:
+            return RUNNING
 
 
 @njit(inline="always", **JIT)
