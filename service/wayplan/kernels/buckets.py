@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import CLOSED, EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import CLOSED, EXHAUSTED, FOUND, JIT_NO_NRT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 OVERFLOW = 3
@@ -54,7 +54,7 @@ def bucket_buffers(ring: int, height: int, width: int, capacity: int | None = No
     return queue_cell, heads, tails, state
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def bucket_start(start, queue_cell, tails, state):
     queue_cell[0, 0] = start
     tails[0] = 1
@@ -63,7 +63,7 @@ def bucket_start(start, queue_cell, tails, state):
     state[2] = 0
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def bucket_dijkstra_slice(
     cells,
     cost_per_unit,

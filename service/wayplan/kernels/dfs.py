@@ -5,11 +5,11 @@ State slots: ``state[0]`` stack size, ``state[1]`` expansions so far.
 
 from numba import njit
 
-from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT_NO_NRT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def dfs_slice(
     cells, offsets, side_a, side_b, diagonal_rule, goal, visited, parent, stack, state, budget
 ):

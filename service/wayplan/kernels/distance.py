@@ -9,10 +9,10 @@ row pass runs over a band of rows per call, so its wrapper can stop between band
 import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import JIT, RUNNING
+from wayplan.kernels.config import JIT_NO_NRT, RUNNING
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def column_distances(marked, far, out):
     """``out[y, x]``: rows from (y, x) to the nearest marked cell in column x, or ``far``."""
     height, width = marked.shape
@@ -33,7 +33,7 @@ def column_distances(marked, far, out):
     return RUNNING
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def inflate_rows(columns, cost, radius_sq, lethal, inscribed, out, row_start, row_stop, v, z):
     """For rows ``row_start..row_stop``: ``out`` is ``inscribed`` where a non-lethal
     cell's squared distance to a lethal centre is ``<= radius_sq``, else ``cost``.

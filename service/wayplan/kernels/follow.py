@@ -27,7 +27,7 @@ import math
 
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT_NO_NRT
 from wayplan.kernels.raycast import segment_clear
 
 # Slots of the ``params`` vector (``wayplan.follower.FollowerParams.vector`` fills it).
@@ -74,17 +74,17 @@ _MAX_CLEARANCE_CELLS = 32.0
 _MAX_ARC_SAMPLES = 256
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _clamp(value, low, high):
     return min(max(value, low), high)
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _wrap(angle):
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def limit_velocity(v, w, v_now, w_now, v_low, v_high, w_max, acc_v, acc_w, dt):
     """The velocity a robot reaches from ``(v_now, w_now)`` when commanded ``(v, w)``
     for ``dt``: within ``[v_low, v_high]`` and ``|w| <= w_max``, and changed by at most
@@ -97,14 +97,14 @@ def limit_velocity(v, w, v_now, w_now, v_low, v_high, w_max, acc_v, acc_w, dt):
     return _clamp(v, v_low, v_high), _clamp(w, -w_max, w_max)
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _turn_in_place(error, params):
     """ω toward ``error`` (rad) that can still stop on it at the angular acceleration."""
     rate = min(params[MAX_W], math.sqrt(2.0 * params[ACC_W] * abs(error)))
     return rate if error > 0 else -rate
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def track(path, cum, index, x, y, window):
     """The nearest segment to ``(x, y)`` from segment ``index`` on, among those starting
     within ``window`` metres of path length past its end (past the end: a long segment
@@ -134,7 +134,7 @@ def track(path, cum, index, x, y, window):
     return best, bx, by, bs
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def lookahead_point(path, index, px, py, x, y, distance):
     """Where the path, from the point ``(px, py)`` on segment ``index`` on, first leaves
     the circle of radius ``distance`` around ``(x, y)``; the path's end if it never does."""
@@ -158,7 +158,7 @@ def lookahead_point(path, index, px, py, x, y, distance):
     return path[n - 1, 0], path[n - 1, 1]
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def pursue(
     path, cum, index, x, y, yaw, v_now, clearance, goal_yaw, has_goal_yaw, params, blocked, frame,
     rotating,
@@ -232,7 +232,7 @@ def pursue(
     return v, w, index, FOLLOWING
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _arc_length(chord, curvature):
     """Length of the arc of ``curvature`` through a point ``chord`` away, tangent to the
     heading at the start."""
@@ -240,7 +240,7 @@ def _arc_length(chord, curvature):
     return chord if half_angle < 1e-9 else 2.0 * half_angle / abs(curvature)
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def _arc_clear(blocked, frame, x, y, yaw, curvature, length):
     """Whether a robot centre driven ``length`` metres along the arc of ``curvature``
     from ``(x, y, yaw)`` stays on unblocked cells (checked every half cell, or at
@@ -259,7 +259,7 @@ def _arc_clear(blocked, frame, x, y, yaw, curvature, length):
     return True
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def path_lengths(path, out):
     """``out[i]``: the path's length from its first point to point ``i``."""
     total = 0.0
@@ -270,7 +270,7 @@ def path_lengths(path, out):
     return total
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _cell(x, y, frame):
     """Continuous cell coordinates of a map-frame point (``frame``: origin x, y, cos,
     sin of its yaw, resolution)."""
@@ -278,7 +278,7 @@ def _cell(x, y, frame):
     return (frame[2] * dx + frame[3] * dy) / frame[4], (-frame[3] * dx + frame[2] * dy) / frame[4]
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def map_clearance(lethal, fx, fy, reach_cells):
     """Cells from the point ``(fx, fy)`` (continuous cell coordinates) to the nearest
     edge of a lethal cell, searched within ``reach_cells``; ``inf`` when none is that
@@ -301,7 +301,7 @@ def map_clearance(lethal, fx, fy, reach_cells):
     return best
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _blocked_at(blocked, x, y, frame):
     fx, fy = _cell(x, y, frame)
     i, j = math.floor(fx), math.floor(fy)
@@ -316,7 +316,7 @@ S_X, S_Y, S_YAW, S_V, S_W, S_INDEX, S_MODE = range(7)
 N_STATE = 7
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def rollout(
     path, cum, state, goal_yaw, has_goal_yaw, params, dt, blocked, lethal, frame,
     out_commands, out_poses, k_start, k_stop,

@@ -17,12 +17,12 @@ import math
 import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import EXHAUSTED, FOUND, JIT, JIT_NO_NRT, RUNNING
 from wayplan.kernels.heap import pop, push
 from wayplan.kernels.search import TIE_BREAK, search_buffers
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def min_cost_per_metre(indptr, indices, weights, xy):
     """The smallest ``cost / length`` over edges of positive length; inf if there is
     none (then no straight-line heuristic applies)."""
@@ -38,7 +38,7 @@ def min_cost_per_metre(indptr, indices, weights, xy):
     return kappa
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def graph_search_slice(
     indptr,
     indices,

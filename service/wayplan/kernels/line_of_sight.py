@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT_NO_NRT
 
 MAX_TRAVERSABLE = 252  # wayplan.grid's cost convention (kernels import only numpy and numba)
 
@@ -27,7 +27,7 @@ EDGE_EPS = 1e-9
 COST_SLACK = 1e-9
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def segment_clear(traversable, x0, y0, x1, y1):
     """True if every cell the closed segment touches is inside the map and traversable."""
     height, width = traversable.shape
@@ -64,7 +64,7 @@ def segment_clear(traversable, x0, y0, x1, y1):
     return True
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _factor_at(cost, cost_per_unit, i, j):
     """The step factor of cell (i, j), as ``GridProblem.step_factor``: 1 + cost *
     cost_per_unit, with unknown (and blocked) cells counting as free."""
@@ -73,7 +73,7 @@ def _factor_at(cost, cost_per_unit, i, j):
     return 1.0 if c > MAX_TRAVERSABLE else 1.0 + cost_per_unit * c
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def segment_cost(cost, cost_per_unit, x0, y0, x1, y1):
     """Integral of the cell step factor along the segment by length, in cells.
 
@@ -119,7 +119,7 @@ def segment_cost(cost, cost_per_unit, x0, y0, x1, y1):
     return total * length
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def polyline_cost(px, py, cost, cost_per_unit):
     total = 0.0
     for k in range(1, px.size):
@@ -127,7 +127,7 @@ def polyline_cost(px, py, cost, cost_per_unit):
     return total
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def segments_clear(px, py, traversable, clear):
     """``clear[k]``: the segment from point k-1 to point k is clear (``clear[0]`` True)."""
     if px.size:
@@ -136,7 +136,7 @@ def segments_clear(px, py, traversable, clear):
         clear[k] = segment_clear(traversable, px[k - 1], py[k - 1], px[k], py[k])
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _may_join(px, py, traversable, cost, cost_per_unit, cumulative, i, k):
     """May points i and k be joined directly, replacing the points between them?"""
     if k == i + 1:
@@ -149,7 +149,7 @@ def _may_join(px, py, traversable, cost, cost_per_unit, cumulative, i, k):
     return joined <= (cumulative[k] - cumulative[i]) * (1.0 + COST_SLACK)
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def shortcut(px, py, traversable, cost, cost_per_unit, cumulative, keep):
     """Greedy line-of-sight simplification of the polyline (px, py).
 

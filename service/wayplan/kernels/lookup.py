@@ -3,12 +3,12 @@ one pass that also finds the first value the table does not accept."""
 
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT_NO_NRT
 
 REJECT = 0  # ``accepted[value] == REJECT``: the value is not allowed
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def lookup_cells(values, table, accepted, out):
     """``out[i] = table[values[i]]`` for uint8 ``values``; returns the index of the first
     value with ``accepted[value] == REJECT`` (``out`` is then incomplete), or -1."""

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT_NO_NRT
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _over(under: int, over: int, weight: int) -> int:
     """``over`` at opacity ``weight``/255 on ``under``, rounded as Pillow's composite
     rounds (its DIV255), so a blend is the same byte whichever does it."""
@@ -23,7 +23,7 @@ def _over(under: int, over: int, weight: int) -> int:
     return ((mixed >> 8) + mixed) >> 8
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def paint_table(cells, table, rows, cols, out):
     """``out[r, c] = table[cells[rows[r], cols[c]]]``: one-byte cell values (costs)
     through a (256, 3) colour table."""
@@ -36,7 +36,7 @@ def paint_table(cells, table, rows, cols, out):
             out[r, c, 2] = colour[2]
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def shown_range(values, mask):
     """(low, high, count) of the float32 values where ``mask`` is true and the value is
     finite: the range a heat map scales over (count 0: nothing to show)."""
@@ -53,7 +53,7 @@ def shown_range(values, mask):
     return low, high, count
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def blend_heat(values, mask, low, scale, table, weight, rows, cols, out):
     """Blend a heat map over ``out``: each pixel whose cell is in ``mask`` with a finite
     value gets ``table[level]`` at opacity ``weight``/255, where ``level`` is
@@ -76,7 +76,7 @@ def blend_heat(values, mask, low, scale, table, weight, rows, cols, out):
                 out[r, c, k] = _over(out[r, c, k], colour[k], weight)
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def blend_cells(rgb, mask, weight, rows, cols, out):
     """Blend per-cell colours ``rgb`` (grid_height, grid_width, 3) over ``out`` at
     opacity ``weight``/255 where ``mask`` is true; other pixels stay as they are."""

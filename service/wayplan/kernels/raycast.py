@@ -11,10 +11,10 @@ import math
 
 from numba import njit
 
-from wayplan.kernels.config import JIT
+from wayplan.kernels.config import JIT_NO_NRT
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **JIT_NO_NRT)
 def _axis_start(t, p, d, i):
     """Ray parameter of the first cell boundary crossed on one axis, and its spacing."""
     if d > 0.0:
@@ -24,7 +24,7 @@ def _axis_start(t, p, d, i):
     return math.inf, math.inf
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def ray_hit(blocked, x0, y0, dx, dy, t_max, outside_blocks):
     """Smallest ``t`` in ``[0, t_max]`` at which ``(x0, y0) + t * (dx, dy)`` is in a
     blocked cell, or ``inf`` when there is none.
@@ -85,7 +85,7 @@ def ray_hit(blocked, x0, y0, dx, dy, t_max, outside_blocks):
             return t
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def segment_clear(blocked, x0, y0, x1, y1):
     """True when the closed segment enters no blocked cell and stays inside the map."""
     return ray_hit(blocked, x0, y0, x1 - x0, y1 - y0, 1.0, True) == math.inf

@@ -5,11 +5,11 @@ State slots: ``state[0]`` queue head, ``state[1]`` queue tail (cells queued).
 
 from numba import njit
 
-from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT, RUNNING
+from wayplan.kernels.config import BLOCKED, EXHAUSTED, FOUND, JIT_NO_NRT, RUNNING
 from wayplan.kernels.neighbours import move_allowed
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def wavefront_slice(
     cells, offsets, side_a, side_b, diagonal_rule, stop_at, dist, queue, state, budget
 ):
@@ -48,7 +48,7 @@ def wavefront_slice(
     return FOUND
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def descend(cells, offsets, side_a, side_b, diagonal_rule, dist, start, out):
     """Follow strictly decreasing hop counts from ``start`` to the goal (distance 0).
 
