@@ -18,6 +18,7 @@ from wayplan.kernels.buckets import (
     bucket_ring,
     bucket_start,
 )
+from wayplan.kernels.heap import compact
 from wayplan.kernels.layout import padded_cells
 from wayplan.kernels.neighbours import move_allowed, neighbour_table
 from wayplan.kernels.search import (
@@ -77,6 +78,7 @@ def heap_sweep(
     budget: int = 10**9,
     goal: int = -1,
     sizes: list[tuple[int, int]] | None = None,
+    compactions: list[int] | None = None,
 ):
     """A full Dijkstra sweep (goal -1) with a heap of ``capacity`` slots, carved out of
     a larger buffer whose tail is a guard band that must stay untouched."""
@@ -87,6 +89,7 @@ def heap_sweep(
     ids = np.full(capacity + 4096, -7, dtype=np.int64)
     hk, hid = keys[:capacity], ids[:capacity]
     search_start(p.index(*start), 0.0, g, hk, hid, state)
+    compactions = [] if compactions is None else compactions
     while True:
         status = grid_search_slice(
             work,
@@ -111,7 +114,10 @@ def heap_sweep(
         )
         if sizes is not None:  # (heap entries, open cells) after each slice
             sizes.append((int(state[0]), int(((g > 0) & (work != kc.CLOSED)).sum())))
-        if status != kc.RUNNING:
+        if status == kc.HEAP_FULL:  # the caller's part: compact, then go on
+            state[0] = compact(hk, hid, int(state[0]), work)
+            compactions.append(int(state[0]))
+        elif status != kc.RUNNING:
             break
     assert np.all(keys[capacity:] == GUARD) and np.all(ids[capacity:] == -7), "heap overrun"
     return status, g, int(state[1]), came
@@ -205,8 +211,12 @@ def test_a_tiny_heap_compacts_instead_of_overrunning() -> None:
     capacity = max(open_cells for _, open_cells in sizes) + len(p.offsets)
     peak = max(entries for entries, _ in sizes)
     assert peak + len(p.offsets) > capacity, "the case would not need compaction"
-    status, g_tiny, expanded_tiny, _ = heap_sweep(p, (0, 0), capacity=capacity)
+    compactions: list[int] = []
+    status, g_tiny, expanded_tiny, _ = heap_sweep(
+        p, (0, 0), capacity=capacity, compactions=compactions
+    )
     assert status == kc.EXHAUSTED
+    assert compactions and max(compactions) + len(p.offsets) <= capacity
     assert expanded_tiny == expanded
     reference = naive.dijkstra_all(p.traversable, cost, (0, 0), cost_scale=20.0)
     assert g_by_cell(p, g_tiny) == pytest.approx(

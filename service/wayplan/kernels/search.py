@@ -18,8 +18,8 @@ optimum by at most 1e-12 relative (far below the scenarios' printed precision).
 With a consistent heuristic a node is never reopened.
 
 The expansion loop allocates nothing, so it is compiled without reference counting
-(about a quarter of its time on long paths): when its heap fills it returns HEAP_FULL
-and ``grid_search_slice`` compacts the heap, which allocates, and resumes it.
+(about a quarter of its time on long paths): when its heap fills it returns HEAP_FULL,
+and the caller compacts the heap (``heap.compact`` allocates) and calls it again.
 """
 
 import math
@@ -40,7 +40,7 @@ from wayplan.kernels.config import (
     JIT_NO_NRT,
     RUNNING,
 )
-from wayplan.kernels.heap import compact, pop, push, replace_top
+from wayplan.kernels.heap import pop, push, replace_top
 from wayplan.kernels.layout import put_cell
 from wayplan.kernels.neighbours import move_allowed
 
@@ -71,7 +71,7 @@ def search_start(start, key, g, hk, hid, state):
 
 
 @njit(**JIT_NO_NRT)
-def _grid_search_run(
+def grid_search_slice(
     cells,  # uint8 padded flat grid: entry cost 0..252, BLOCKED, or CLOSED (written here)
     cost_per_unit,  # cost_scale / 252: a step into cost c is length * (1 + c * this)
     padded_width,
@@ -168,62 +168,6 @@ def _grid_search_run(
     state[0] = size
     state[1] = expanded
     return RUNNING
-
-
-@njit(**JIT)
-def grid_search_slice(
-    cells,
-    cost_per_unit,
-    padded_width,
-    offsets,
-    move_dx,
-    move_dy,
-    lengths,
-    side_a,
-    side_b,
-    diagonal_rule,
-    goal,
-    weight,
-    kind,
-    g,
-    came,
-    hk,
-    hid,
-    state,
-    budget,
-):
-    """Expand up to ``budget`` cells (see ``_grid_search_run`` for the arguments),
-    compacting the heap whenever it fills; RUNNING, FOUND or EXHAUSTED."""
-    left = budget
-    while True:
-        before = state[1]
-        status = _grid_search_run(
-            cells,
-            cost_per_unit,
-            padded_width,
-            offsets,
-            move_dx,
-            move_dy,
-            lengths,
-            side_a,
-            side_b,
-            diagonal_rule,
-            goal,
-            weight,
-            kind,
-            g,
-            came,
-            hk,
-            hid,
-            state,
-            left,
-        )
-        if status != HEAP_FULL:
-            return status
-        state[0] = compact(hk, hid, state[0], cells)
-        left -= state[1] - before  # one budget for the slice, not one per compaction
-        if left <= 0:
-            return RUNNING
 
 
 @njit(inline="always", **JIT)

@@ -25,6 +25,7 @@ from wayplan.kernels.graph_search import (
     graph_search_slice,
     min_cost_per_metre,
 )
+from wayplan.kernels.heap import compact
 from wayplan.kernels.search import (
     grid_heuristic,
     grid_search_slice,
@@ -98,7 +99,7 @@ def _search_grid(
     search_start(grid.start, weight * grid_heuristic(kind, sx - gx, sy - gy), g, hk, hid, state)
 
     def step(budget: int) -> int:
-        return grid_search_slice(
+        status = grid_search_slice(
             work,
             grid.cost_per_unit,
             grid.width,
@@ -119,6 +120,10 @@ def _search_grid(
             state,
             budget,
         )
+        if status == kc.HEAP_FULL:  # rare: more heap entries than cells
+            state[0] = compact(hk, hid, int(state[0]), work)
+            return kc.RUNNING  # the next slice goes on
+        return status
 
     run_sliced(step, lambda: int(state[1]), termination, "search")
     return _grid_output(grid, g, came, int(state[1]))
