@@ -202,3 +202,37 @@ def test_rows_read_as_a_sequence() -> None:
     assert rows == [(1, 2), (3, 4)] and rows == [(1, 2), (3, 4)]
     assert rows[-1] == (3, 4) and rows[:1] == [(1, 2)] and len(rows) == 2
     assert rows != [(1, 2)]
+
+
+# ------------------------------------------------- a reply written side by side
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 3000),
+    st.sampled_from(["json", "base64", "nav_msgs"]),
+    st.integers(0, 2**32 - 1),
+)
+def test_a_reply_written_side_by_side_is_the_text_written_in_order(
+    n: int, form: str, seed: int
+) -> None:
+    """Large replies are written by two threads, each part split in two at the start
+    of its bound's room and closed up after: the bytes must be those of one writer
+    going left to right, for every path form (values wide enough to vary the row
+    lengths, so the closing up moves text)."""
+    from wayplan import replies
+    from wayplan.models import NavPath, PathModel
+
+    rng = np.random.default_rng(seed)
+    cells = rng.integers(0, 10 ** rng.integers(1, 7), (n, 2))
+    poses = rng.uniform(-(10.0 ** rng.integers(0, 5)), 10.0**4, (n, 3))
+    path = PathModel.from_arrays(cells, poses, encoding="base64" if form == "base64" else "json")
+    if form == "nav_msgs":
+        path = NavPath.from_arrays(poses, frame_id="map", stamp_s=1.5)
+    pieces = replies._pieces(path)
+    bound = replies._bound(pieces)
+    in_order, side_by_side = np.empty(bound, np.uint8), np.empty(bound, np.uint8)
+    length = replies._write_in_order(pieces, in_order)
+    assert replies._write_side_by_side(pieces, side_by_side) == length
+    assert bytes(side_by_side[:length]) == bytes(in_order[:length])
+    json.loads(bytes(in_order[:length]))  # and it is JSON

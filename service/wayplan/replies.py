@@ -9,6 +9,8 @@ Python object. Every transport encodes through here (via
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -28,10 +30,17 @@ from wayplan.models import (
 _FIXED = 256
 
 
-def _nav_values(path: NavPath) -> np.ndarray:
-    poses = path.poses_array
+def _nav_values(poses: np.ndarray) -> np.ndarray:
     qz, qw = planar_quaternion(poses[:, 2])
     return np.column_stack([poses[:, 0], poses[:, 1], qz, qw])
+
+
+def _rows_part(rows: Any, row: wire.RowTemplate, values: Any = None) -> Piece:
+    """The rows' JSON Part, made once per path (rows other than wire.Rows: each time)."""
+    if isinstance(rows, wire.Rows):
+        return rows.json_part(row, values)
+    array = np.asarray(rows)
+    return wire.json_rows_part(array if values is None else values(array), row)
 
 
 Piece = bytes | wire.Part
@@ -44,7 +53,7 @@ def _pieces(path: PathModel | NavPath) -> list[Piece]:
             b'{"header":',
             path.header.model_dump_json().encode(),
             b',"poses":',
-            wire.json_rows_part(_nav_values(path), wire.NAV_POSE_ROW),
+            _rows_part(path.poses, wire.NAV_POSE_ROW, _nav_values),
             b"}",
         ]
     cells, poses = path.cells_array, path.poses_array
@@ -52,8 +61,8 @@ def _pieces(path: PathModel | NavPath) -> list[Piece]:
         cells_part = wire.b64_part(cells, "<i4")
         poses_part = wire.b64_part(poses, "<f8")
     else:
-        cells_part = wire.json_rows_part(cells, wire.CELL_ROW)
-        poses_part = wire.json_rows_part(poses, wire.POSE_ROW)
+        cells_part = _rows_part(path.cells, wire.CELL_ROW)
+        poses_part = _rows_part(path.poses, wire.POSE_ROW)
     return [
         b'{"encoding":"',
         path.encoding.encode(),
@@ -71,12 +80,12 @@ def _nodes_piece(nodes: Any) -> Piece:
     """A graph path's node ids as JSON: int ids (an array) through the row writer,
     others (strings) through ``json``."""
     if isinstance(nodes, wire.Rows):
-        return wire.json_rows_part(nodes.array, wire.ID_ROW)
+        return _rows_part(nodes, wire.ID_ROW)
     return wire.json_text(nodes)
 
 
 def _bound(pieces: list[Piece]) -> int:
-    return sum(p.bound if isinstance(p, wire.Part) else len(p) for p in pieces)
+    return sum(_size(p) for p in pieces)
 
 
 def _commands_pieces(commands: CommandSequence | None) -> list[Piece]:
@@ -88,9 +97,9 @@ def _commands_pieces(commands: CommandSequence | None) -> list[Piece]:
     return [
         head[:-1],
         b',"commands":',
-        wire.json_rows_part(commands.commands_array, wire.COMMAND_ROW),
+        _rows_part(commands.commands, wire.COMMAND_ROW),
         b',"trajectory":',
-        wire.json_rows_part(commands.trajectory_array, wire.TIMED_POSE_ROW),
+        _rows_part(commands.trajectory, wire.TIMED_POSE_ROW),
         b"}",
     ]
 
@@ -125,6 +134,19 @@ def encode_view(result: PlanResult) -> memoryview:
     pieces += [b',"field":', _field_json(result.field)]
     pieces += [b',"commands":', *_commands_pieces(result.commands), b"}"]
     out = np.empty(_bound(pieces), dtype=np.uint8)
+    if out.size < _SIDE_BY_SIDE_BYTES:
+        return memoryview(out[: _write_in_order(pieces, out)])
+    return memoryview(out[: _write_side_by_side(pieces, out)])
+
+
+# A reply this long is written by two threads (the kernels run without the GIL): on
+# a 250k-pose path that is about half of the 24 ms its JSON takes on one core.
+_SIDE_BY_SIDE_BYTES = 1 << 20
+_helper: ThreadPoolExecutor | None = None
+_helper_lock = threading.Lock()
+
+
+def _write_in_order(pieces: list[Piece], out: np.ndarray) -> int:
     pos = 0
     for piece in pieces:
         if isinstance(piece, wire.Part):
@@ -132,4 +154,54 @@ def encode_view(result: PlanResult) -> memoryview:
         else:
             out[pos : pos + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
             pos += len(piece)
-    return memoryview(out[:pos])
+    return pos
+
+
+def _write_side_by_side(pieces: list[Piece], out: np.ndarray) -> int:
+    """Each map-sized part split in two, every piece written at the start of its
+    bound's room (so none waits for the length of the one before), the parts shared
+    between this thread and a helper; then the text is closed up, left to right."""
+    split: list[Piece] = []
+    for piece in pieces:
+        split += piece.split(2) if isinstance(piece, wire.Part) else [piece]
+    starts = np.cumsum([0] + [_size(p) for p in split[:-1]]).tolist()
+    parts = sorted(
+        (i for i, p in enumerate(split) if isinstance(p, wire.Part)),
+        key=lambda i: -split[i].bound,
+    )
+    lanes: tuple[list[int], list[int]] = ([], [])
+    load = [0, 0]
+    for i in parts:  # the largest first, each to the lighter lane
+        lane = int(load[1] < load[0])
+        lanes[lane].append(i)
+        load[lane] += split[i].bound
+    written = [len(p) if isinstance(p, bytes) else 0 for p in split]
+
+    def write(indices: list[int]) -> None:
+        for i in indices:
+            written[i] = split[i].write(out[starts[i] : starts[i] + split[i].bound])
+
+    helper = _helper_pool().submit(write, lanes[1]) if lanes[1] else None
+    write(lanes[0])
+    if helper is not None:
+        helper.result()
+    pos = 0
+    for i, piece in enumerate(split):
+        if isinstance(piece, bytes):
+            out[pos : pos + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
+        elif starts[i] != pos:
+            out[pos : pos + written[i]] = out[starts[i] : starts[i] + written[i]]
+        pos += written[i]
+    return pos
+
+
+def _size(piece: Piece) -> int:
+    return piece.bound if isinstance(piece, wire.Part) else len(piece)
+
+
+def _helper_pool() -> ThreadPoolExecutor:
+    global _helper
+    with _helper_lock:
+        if _helper is None:
+            _helper = ThreadPoolExecutor(2, thread_name_prefix="wayplan-reply")
+        return _helper

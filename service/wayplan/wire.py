@@ -39,11 +39,23 @@ class Rows(Sequence):
     """A read-only sequence over the rows of an array; ``item`` makes each element on
     access, so a 250k-row path costs nothing until someone iterates it."""
 
-    __slots__ = ("array", "item")
+    __slots__ = ("_parts", "array", "item")
 
     def __init__(self, array: np.ndarray, item: Callable[[np.ndarray], Any]) -> None:
         self.array = array
         self.item = item
+        self._parts: dict[int, Part | bytes] = {}
+
+    def json_part(
+        self, row: RowTemplate, values: Callable[[np.ndarray], np.ndarray] | None = None
+    ) -> Part | bytes:
+        """:func:`json_rows_part` of the rows (or of ``values(array)``), made once per
+        template: a reply's size bound and the reply itself share it."""
+        part = self._parts.get(id(row))
+        if part is None:
+            part = json_rows_part(self.array if values is None else values(self.array), row)
+            self._parts[id(row)] = part
+        return part
 
     def __len__(self) -> int:
         return len(self.array)
@@ -146,22 +158,37 @@ class Part:
     def write(self, out: np.ndarray) -> int:
         raise NotImplementedError
 
+    def split(self, count: int) -> list[Part | bytes]:
+        """The same text as up to ``count`` Parts (and the bytes between them)."""
+        return [self]
+
 
 class _RowsPart(Part):
-    __slots__ = ("row", "row_bound", "values")
+    __slots__ = ("brackets", "row", "row_bound", "values")
 
-    def __init__(self, values: np.ndarray, extent: np.ndarray, row: RowTemplate) -> None:
-        self.values, self.row = values, row
-        self.row_bound = _row_bound(extent, row)
-        super().__init__(2 + len(values) * self.row_bound)
+    def __init__(
+        self, values: np.ndarray, row: RowTemplate, row_bound: int, brackets: bool = True
+    ) -> None:
+        self.values, self.row, self.row_bound, self.brackets = values, row, row_bound, brackets
+        super().__init__(2 + len(values) * row_bound)
 
     def write(self, out: np.ndarray) -> int:
         row = self.row
-        written = write_rows(
-            self.values, row.decimals, row.scales, row.template, row.offsets, out, self.row_bound
-        )
+        args = (row.decimals, row.scales, row.template, row.offsets)
+        written = write_rows(self.values, *args, out, self.row_bound, self.brackets)
         assert written >= 0, "the bound is an upper bound"
         return written
+
+    def split(self, count: int) -> list[Part | bytes]:
+        """The same text as ``count`` Parts of rows and the commas and brackets
+        between them, for writers working side by side."""
+        out: list[Part | bytes] = [b"["] if self.brackets else []
+        chunks = [c for c in np.array_split(self.values, count) if len(c)]
+        for i, chunk in enumerate(chunks):
+            if i:
+                out.append(b",")
+            out.append(_RowsPart(chunk, self.row, self.row_bound, brackets=False))
+        return [*out, b"]"] if self.brackets else out
 
 
 def json_rows_part(values: np.ndarray, row: RowTemplate) -> Part | bytes:
@@ -170,7 +197,8 @@ def json_rows_part(values: np.ndarray, row: RowTemplate) -> Part | bytes:
     checked = _extent(values, row)
     if checked is None:
         return _json_rows_slow(values, row)
-    return _RowsPart(*checked, row)
+    values, extent = checked
+    return _RowsPart(values, row, _row_bound(extent, row))
 
 
 def json_rows_bound(values: np.ndarray, row: RowTemplate) -> int:
@@ -224,18 +252,36 @@ def b64_size(count: int, dtype: str) -> int:
 
 
 class _B64Part(Part):
-    __slots__ = ("dtype", "values")
+    """Base64 of ``values`` as ``dtype`` bytes; converted only when written (a size
+    bound needs none of it)."""
 
-    def __init__(self, values: np.ndarray, dtype: np.dtype) -> None:
-        self.values, self.dtype = values, dtype
-        super().__init__(encoded_size(values.size * dtype.itemsize) + 2)
+    __slots__ = ("dtype", "quoted", "values")
+
+    def __init__(self, values: np.ndarray, dtype: np.dtype, quoted: bool = True) -> None:
+        self.values, self.dtype, self.quoted = values, dtype, quoted
+        super().__init__(encoded_size(values.size * dtype.itemsize) + 2 * quoted)
+
+    def _data(self) -> np.ndarray:
+        return np.ascontiguousarray(self.values, dtype=self.dtype).reshape(-1).view(np.uint8)
 
     def write(self, out: np.ndarray) -> int:
-        data = np.ascontiguousarray(self.values, dtype=self.dtype).reshape(-1).view(np.uint8)
-        out[0] = out[self.bound - 1] = ord('"')
-        text = out[1 : self.bound - 1]
-        b64_encode(data, PAIRS16, ALPHABET, text, text[: text.size // 2 * 2].view(np.uint16))
+        if self.quoted:
+            out[0] = out[self.bound - 1] = ord('"')
+        text = out[int(self.quoted) : self.bound - int(self.quoted)]
+        words = text[: text.size // 2 * 2].view(np.uint16)
+        b64_encode(self._data(), PAIRS16, ALPHABET, text, words)
         return self.bound
+
+    def split(self, count: int) -> list[Part | bytes]:
+        """Chunks of a multiple of 3 bytes: each one's text is exactly its share."""
+        data = self._data()
+        share = -(-data.size // count)
+        step = max(3, -(-share // 3) * 3)
+        chunks = [
+            _B64Part(data[i : i + step], np.dtype(np.uint8), quoted=False)
+            for i in range(0, data.size, step)
+        ]
+        return [b'"', *chunks, b'"'] if self.quoted else list(chunks)
 
 
 def b64_part(values: np.ndarray, dtype: str) -> Part:

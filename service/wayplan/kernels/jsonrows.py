@@ -136,14 +136,17 @@ def write_rows(
     offsets: np.ndarray,  # (k + 2,) int64: piece j is template[offsets[j]:offsets[j + 1]]
     out: np.ndarray,  # uint8, the buffer
     row_bound: int,  # most bytes one row (with its comma) can take
+    brackets: bool,  # False: the rows alone, one piece of a longer array
 ) -> int:
-    """Write ``[row,...]`` into ``out``; the byte count, or -1 if ``out`` is too small."""
+    """Write ``[row,...]`` (or ``row,...``) into ``out``; the byte count, or -1 if
+    ``out`` is too small."""
     n, k = values.shape
     if out.size < 2:
         return -1
     pos = 0
-    out[pos] = OPEN
-    pos += 1
+    if brackets:
+        out[pos] = OPEN
+        pos += 1
     for i in range(n):
         if pos + row_bound + 1 > out.size:
             return -1
@@ -180,5 +183,7 @@ def write_rows(
                 while end > pos + 2 and out[end - 1] == ZERO:
                     end -= 1
                 pos = end
-    out[pos] = CLOSE
-    return pos + 1
+    if brackets:
+        out[pos] = CLOSE
+        pos += 1
+    return pos
