@@ -145,10 +145,12 @@ def test_the_scanner_gives_the_general_paths_graph_or_falls_back(body: bytes) ->
 @settings(max_examples=100, deadline=None)
 @given(st.data())
 def test_plainly_written_rows_take_the_scanner(data) -> None:
-    """Integer ids and the numbers json.dumps writes (short reprs) are read, not
-    sent back to the general path."""
+    """Integer ids and the numbers json.dumps writes (short reprs, or all 17 digits
+    of a computed value) are read, not sent back to the general path."""
     n = data.draw(st.integers(1, 20))
-    coordinate = st.floats(-1e4, 1e4, allow_nan=False).map(lambda v: round(v, 3))
+    coordinate = st.floats(-1e4, 1e4, allow_nan=False)
+    if data.draw(st.booleans()):
+        coordinate = coordinate.map(lambda v: round(v, 3))
     nodes = [{"id": i, "x": data.draw(coordinate), "y": data.draw(coordinate)} for i in range(n)]
     edges = [{"from": i, "to": (i + 1) % n, "cost": abs(data.draw(coordinate))} for i in range(n)]
     body = json.dumps(
@@ -202,9 +204,6 @@ FALLS_BACK = {
     "a fractional id": '{"kind":"graph","nodes":[{"id":1.0}],"edges":[]}',
     "an id of 19 digits": '{"kind":"graph","nodes":[{"id":9223372036854775807}],"edges":[]}',
     "1e400": '{"kind":"graph","nodes":[{"id":0,"x":1e400,"y":0}],"edges":[]}',
-    "20 significant digits": (
-        '{"kind":"graph","nodes":[{"id":0,"x":1.2345678901234567891,"y":0}],"edges":[]}'
-    ),
     "a leading zero": '{"kind":"graph","nodes":[{"id":01}],"edges":[]}',
     "true as an id": '{"kind":"graph","nodes":[{"id":true}],"edges":[]}',
     "a nested value": '{"kind":"graph","nodes":[{"id":0,"x":[1],"y":0}],"edges":[]}',
@@ -219,6 +218,19 @@ FALLS_BACK = {
 @pytest.mark.parametrize("graph_text", FALLS_BACK.values(), ids=FALLS_BACK.keys())
 def test_what_the_scanner_cannot_read_exactly_goes_the_general_way(graph_text: str) -> None:
     assert lift_graph_rows(body_of(graph_text), min_bytes=0) is None
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["0.30000000000000004", "1.2345678901234567891", "1e23", "-2.5e-300", "123456789012345678901"],
+)
+def test_numbers_beyond_one_ieee_operation_are_converted_from_their_text(text: str) -> None:
+    """Left to numpy (in C, correctly rounded), not to the general path."""
+    body = body_of('{"kind":"graph","nodes":[{"id":0,"x":' + text + ',"y":0}],"edges":[]}')
+    lift = lift_graph_rows(body, min_bytes=0)
+    assert lift is not None
+    assert struct.pack("<d", lift[1].nodes.x[0]) == struct.pack("<d", float(text))
+    check(body)
 
 
 def test_a_second_map_falls_back_since_the_last_one_wins() -> None:

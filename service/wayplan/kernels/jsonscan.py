@@ -201,17 +201,19 @@ def count_rows_bound(buf, start, stop):
 @njit(inline="always", **JIT_NO_NRT)
 def _number(buf, i, end, integer):
     """The JSON number at ``buf[i]``: (index after it, its value as a double, as an
-    int64). The index is FALL_BACK when the text is no JSON number, when ``integer``
-    and it has a fraction or an exponent, or when its double is not exact by one IEEE
-    operation (over 18 digits, a decimal exponent beyond 22, a mantissa over 2^53)."""
+    int64, whether the double is exact). The index is FALL_BACK when the text is no
+    JSON number, or when ``integer`` and it has a fraction, an exponent or over 18
+    digits. The double is exact when one IEEE operation makes it (at most 18 digits,
+    a mantissa up to 2^53, a decimal exponent within 22); else the caller has the
+    text converted."""
     negative = False
     if i < end and buf[i] == _MINUS:
         negative = True
         i += 1
     if i >= end or buf[i] < _ZERO or buf[i] > _NINE:
-        return FALL_BACK, 0.0, 0
+        return FALL_BACK, 0.0, 0, False
     if buf[i] == _ZERO and i + 1 < end and _ZERO <= buf[i + 1] <= _NINE:
-        return FALL_BACK, 0.0, 0  # a leading zero is no JSON number
+        return FALL_BACK, 0.0, 0, False  # a leading zero is no JSON number
     mantissa = 0
     digits = 0
     scale = 0
@@ -223,10 +225,10 @@ def _number(buf, i, end, integer):
         i += 1
     if i < end and buf[i] == _DOT:
         if integer:
-            return FALL_BACK, 0.0, 0
+            return FALL_BACK, 0.0, 0, False
         i += 1
         if i >= end or buf[i] < _ZERO or buf[i] > _NINE:
-            return FALL_BACK, 0.0, 0
+            return FALL_BACK, 0.0, 0, False
         while i < end and _ZERO <= buf[i] <= _NINE:
             if mantissa or buf[i] != _ZERO:
                 digits += 1
@@ -236,14 +238,14 @@ def _number(buf, i, end, integer):
             i += 1
     if i < end and (buf[i] == _E_LOWER or buf[i] == _E_UPPER):
         if integer:
-            return FALL_BACK, 0.0, 0
+            return FALL_BACK, 0.0, 0, False
         i += 1
         exponent_negative = False
         if i < end and (buf[i] == _MINUS or buf[i] == _PLUS):
             exponent_negative = buf[i] == _MINUS
             i += 1
         if i >= end or buf[i] < _ZERO or buf[i] > _NINE:
-            return FALL_BACK, 0.0, 0
+            return FALL_BACK, 0.0, 0, False
         exponent = 0
         while i < end and _ZERO <= buf[i] <= _NINE:
             if exponent < 10000:
@@ -251,18 +253,18 @@ def _number(buf, i, end, integer):
             i += 1
         scale += -exponent if exponent_negative else exponent
     if digits > _MAX_DIGITS:
-        return FALL_BACK, 0.0, 0
+        return (FALL_BACK if integer else i), 0.0, 0, False
     if mantissa == 0:
         value = 0.0  # any scale: exact
     elif mantissa > _MAX_EXACT or scale > 22 or scale < -22:
-        return FALL_BACK, 0.0, 0
+        return i, 0.0, 0, False
     elif scale >= 0:
         value = float(mantissa) * _POW10[scale]
     else:
         value = float(mantissa) / _POW10[-scale]
     if negative:
-        return i, -value, -mantissa
-    return i, value, mantissa
+        return i, -value, -mantissa, True
+    return i, value, mantissa, True
 
 
 @njit(inline="always", **JIT_NO_NRT)
@@ -275,9 +277,30 @@ def _null_end(buf, i, end):
 
 
 @njit(inline="always", **JIT_NO_NRT)
-def _row(buf, i, end, keys, key_lengths, integral, optional, slot, ints, floats, row):
+def _defer(buf, start, stop, column, row, pending_text, pending_at, pending):
+    """Keep the text of a number the scanner cannot make exact (NUL-padded), and
+    where it goes, for the caller to convert; False if there is no room (or the text
+    is too long)."""
+    n = pending[0]
+    width = pending_text.shape[1]
+    if n >= pending_text.shape[0] or stop - start >= width:
+        return False
+    for j in range(stop - start):
+        pending_text[n, j] = buf[start + j]
+    for j in range(stop - start, width):
+        pending_text[n, j] = 0  # numpy's bytes strings are NUL-padded
+    pending_at[n, 0] = column
+    pending_at[n, 1] = row
+    pending[0] = n + 1
+    return True
+
+
+@njit(inline="always", **JIT_NO_NRT)
+def _row(buf, i, end, layout, ints, floats, row, pending_text, pending_at, pending):
     """The row object at ``buf[i]`` into column ``row``: (the index after it, the mask
-    of the keys it gave), the index FALL_BACK if it is not read exactly."""
+    of the keys it gave), the index FALL_BACK if it is not read exactly. ``layout``:
+    (keys, key_lengths, integral, optional, slot), as ``read_rows`` takes them."""
+    keys, key_lengths, integral, optional, slot = layout
     if buf[i] != _LBRACE:
         return FALL_BACK, 0
     for k in range(keys.shape[0]):
@@ -295,15 +318,18 @@ def _row(buf, i, end, keys, key_lengths, integral, optional, slot, ints, floats,
             if i < 0:
                 return FALL_BACK, 0
         else:
-            i, value, whole = _number(buf, i, end, integral[k])
+            start = i
+            i, value, whole, exact = _number(buf, i, end, integral[k])
             if i < 0:
                 return FALL_BACK, 0
             if integral[k]:
                 ints[slot[k], row] = whole
-            elif not optional[k] and value < 0.0:
-                return FALL_BACK, 0
-            else:
+            elif not optional[k] and (value < 0.0 or (buf[start] == _MINUS and not exact)):
+                return FALL_BACK, 0  # a negative cost: the general path's error
+            elif exact:
                 floats[slot[k], row] = value
+            elif not _defer(buf, start, i, slot[k], row, pending_text, pending_at, pending):
+                return FALL_BACK, 0
         i = _after_value(buf, i, end, _RBRACE)
         if i < -1:
             return -i - 2, seen
@@ -313,13 +339,31 @@ def _row(buf, i, end, keys, key_lengths, integral, optional, slot, ints, floats,
 
 
 @njit(**JIT_NO_NRT)
-def read_rows(buf, start, stop, keys, key_lengths, integral, optional, slot, ints, floats):
+def read_rows(
+    buf,
+    start,
+    stop,
+    keys,
+    key_lengths,
+    integral,
+    optional,
+    slot,
+    ints,
+    floats,
+    pending_text,
+    pending_at,
+    pending,
+):
     """Read the array of row objects ``buf[start:stop]``: row ``r``'s value of key
     ``keys[k]`` (``key_lengths[k]`` bytes) goes to ``ints[slot[k], r]`` if
     ``integral[k]``, else to ``floats[slot[k], r]`` (NaN when ``optional[k]`` and
-    null or absent). Returns the row count, or FALL_BACK: more rows than the buffers
-    hold, any other key, a key twice, a required key missing, a value not read
-    exactly, a float below zero where the key is required (a cost)."""
+    null or absent). A float not exact by one IEEE operation is left for the caller:
+    its text in ``pending_text[p]`` (NUL-ended), its ``(slot, row)`` in
+    ``pending_at[p]``, ``pending[0]`` counting them. Returns the row count, or
+    FALL_BACK: more rows than the buffers hold, more deferred numbers than
+    ``pending_text`` holds, any other key, a key twice, a required key missing, an
+    integer not exact, a negative number where the key is required (a cost)."""
+    layout = (keys, key_lengths, integral, optional, slot)
     i = _space(buf, start + 1, stop)
     if i < stop and buf[i] == _RBRACKET:
         return 0 if i + 1 == stop else FALL_BACK
@@ -331,7 +375,7 @@ def read_rows(buf, start, stop, keys, key_lengths, integral, optional, slot, int
     rows = 0
     while i < stop and rows < capacity:
         i, seen = _row(
-            buf, i, stop, keys, key_lengths, integral, optional, slot, ints, floats, rows
+            buf, i, stop, layout, ints, floats, rows, pending_text, pending_at, pending
         )
         if i < 0 or seen & required != required:
             return FALL_BACK

@@ -75,11 +75,36 @@ class _RowLayout:
         capacity = min(count_rows_bound(buf, start, stop), (stop - start) // self.min_row_bytes)
         ints = np.empty((self.int_columns, capacity), dtype=np.int64)
         floats = np.empty((self.float_columns, capacity), dtype=np.float64)
-        args = (*self.keys, self.integral, self.optional, self.slot, ints, floats)
-        rows = read_rows(buf, start, stop, *args)
+        # Numbers left for numpy to convert: a member ("x":1e23,) takes 8 bytes at least.
+        deferred = (stop - start) // 8 if self.float_columns else 0
+        pending_text = np.empty((deferred, _NUMBER_TEXT), dtype=np.uint8)
+        pending_at = np.empty((deferred, 2), dtype=np.int64)
+        pending = np.zeros(1, dtype=np.int64)
+        layout = (*self.keys, self.integral, self.optional, self.slot)
+        rows = read_rows(buf, start, stop, *layout, ints, floats, pending_text, pending_at, pending)
         if rows == FALL_BACK:
             return None
+        if pending[0] and not _convert(floats, pending_text, pending_at, int(pending[0])):
+            return None
         return ints[:, :rows], floats[:, :rows]
+
+
+# The longest number text kept for numpy (with its NUL); a longer one falls back.
+_NUMBER_TEXT = 32
+
+
+def _convert(floats: np.ndarray, text: np.ndarray, at: np.ndarray, count: int) -> bool:
+    """The deferred numbers, converted by numpy from their text (correctly rounded, in
+    C: no Python float per number), into their places; False if one is not finite
+    (the general path refuses it)."""
+    try:
+        values = text[:count].view(f"S{_NUMBER_TEXT}").ravel().astype(np.float64)
+    except (ValueError, OverflowError):
+        return False
+    if not np.isfinite(values).all():
+        return False
+    floats[at[:count, 0], at[:count, 1]] = values
+    return True
 
 
 # GraphNode: an integer id, optional x and y. GraphEdge: integer ends, a cost >= 0.
