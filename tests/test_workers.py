@@ -1,15 +1,16 @@
 """The worker pools: plan workers run at the configured nice value (never below the
 process's own), step workers and the caller's thread keep theirs. Linux, where a nice
-value belongs to a thread."""
+value belongs to a thread. And what a serving process does with its warm-up's objects."""
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
 
 from wayplan.settings import WayplanSettings
-from wayplan.workers import WorkerPool
+from wayplan.workers import WorkerPool, freeze_warm_objects
 
 
 def thread_nice() -> int:
@@ -44,3 +45,17 @@ def test_in_flight_counts_running_and_queued_jobs_until_they_finish() -> None:
         while pool.in_flight and time.monotonic() < deadline:
             time.sleep(0.001)
         assert pool.in_flight == 0
+
+
+def test_frozen_warm_objects_are_out_of_the_collectors_reach() -> None:
+    warm: list = []
+    warm.append(warm)  # a cycle: only the collector would ever walk it
+    try:
+        freeze_warm_objects()
+        assert gc.get_freeze_count() > 0
+        assert not any(o is warm for o in gc.get_objects())  # no generation holds it
+        later: list = []
+        later.append(later)
+        assert any(o is later for o in gc.get_objects())  # what comes after is collected
+    finally:
+        gc.unfreeze()  # this test process keeps collecting everything

@@ -9,6 +9,7 @@ queueing without bound.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import threading
 from collections.abc import Callable
@@ -95,3 +96,11 @@ def _lower_priority(nice: int) -> None:
     me = threading.get_native_id()
     with contextlib.suppress(AttributeError, OSError):
         os.setpriority(os.PRIO_PROCESS, me, max(nice, os.getpriority(os.PRIO_PROCESS, me)))
+
+
+def freeze_warm_objects() -> None:
+    """Move every object alive now (after the warm-up: numba's and pydantic's million
+    long-lived ones) out of the cycle collector's reach. A full collection walking them
+    holds the GIL for 60-70 ms on 2 cores, stalling every thread of a serving process,
+    realtime command pacing included; afterwards it walks only what requests made."""
+    gc.freeze()

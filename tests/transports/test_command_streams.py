@@ -5,6 +5,7 @@ the schedule is checked exactly rather than against the wall clock."""
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 
 from wayplan.transports.zenoh.command_streams import (
     BATCH,
+    TICK_S,
     CommandScheduler,
     CommandStream,
     Lateness,
@@ -172,6 +174,54 @@ def test_one_scheduler_thread_runs_many_streams_to_their_end() -> None:
         sent = [o[2] for o in out.out if o[0] == "command" and o[1] == f"s{i}"]
         assert sent == list(range(5 + i))
     assert len(book) == 0 and len(scheduler) == 0 and out.channels == 0
+
+
+def test_a_stream_starts_on_the_tick_grid_and_every_due_time_stays_on_it() -> None:
+    out = Recorder()
+    before = time.monotonic()
+    stream, t0 = streaming(StreamBook(out), n=20)
+    ticks = t0 / TICK_S
+    assert ticks == pytest.approx(round(ticks), abs=1e-6)  # on the grid
+    # The first tick at or after the start (to the float rounding of the grid).
+    assert before - 1e-9 <= t0 < time.monotonic() + TICK_S
+    due = t0
+    for _ in range(10):
+        due = stream.fire(due)
+        assert due is not None
+        assert (due - t0) / TICK_S == pytest.approx(round((due - t0) / TICK_S), abs=1e-6)
+
+
+def test_the_streams_due_in_one_tick_are_fired_in_one_pass_in_the_order_they_began() -> None:
+    out = Recorder()
+    book = StreamBook(out)
+    scheduler = CommandScheduler()
+    streams = [streaming(book, robot=f"r{i}", rid=f"s{i}", n=1)[0] for i in range(20)]
+    tick = round(time.monotonic() / TICK_S) * TICK_S + 0.05
+    # Added last first, with due times that differ by float rounding (the later streams
+    # the earlier): the pass still fires them in the order they began.
+    for i, stream in reversed(list(enumerate(streams))):
+        scheduler.add(stream, tick - i * 1e-12)
+    assert len(scheduler) == 20
+    scheduler.start()  # everything is queued before the thread first looks
+    try:
+        for _ in range(20):
+            assert out.finals.acquire(timeout=10.0)
+    finally:
+        scheduler.close()
+    assert scheduler.passes == 1 and scheduler.lateness.fired == 20
+    assert [o[1] for o in out.out if o[0] == "command"] == [f"s{i}" for i in range(20)]
+    assert len(book) == 0 and len(scheduler) == 0
+
+
+def test_a_heartbeat_through_the_book_feeds_only_the_robots_current_stream() -> None:
+    book = StreamBook(Recorder())
+    old, _ = streaming(book, rid="old", n=100, heartbeat_timeout_s=0.3)
+    new, _ = streaming(book, rid="new", n=100, heartbeat_timeout_s=0.3)  # supersedes old
+    beat, before = old.last_heartbeat, time.monotonic()
+    book.heartbeat("r")
+    book.heartbeat("nobody")  # no stream: nothing to feed, no error
+    assert new.last_heartbeat >= before and old.last_heartbeat == beat
+    assert new.fire(new.last_heartbeat + 0.29) is not None  # within the timeout: driving
 
 
 def test_lateness_quantiles_come_from_its_buckets() -> None:

@@ -5,8 +5,9 @@ A plan worker decodes the request, plans and publishes the path, then hands the
 commands to the :class:`CommandScheduler` and is free again: pacing holds no worker.
 The scheduler keeps a heap of next-due times, each on the stream's absolute schedule
 ``t0 + t_k`` (``t_k = k / rate_hz``, the command's own time), so a late wake-up never
-shifts the commands after it. A stream that is not ``realtime`` goes out as fast as
-possible, in batches, so it cannot hold the other streams back.
+shifts the commands after it. ``t0`` is on a grid of :data:`TICK_S`, so the streams due
+in the same tick are fired in one pass of the thread. A stream that is not ``realtime``
+goes out as fast as possible, in batches, so it cannot hold the other streams back.
 
 Every publication of a :class:`CommandStream` (its statuses, path, commands) happens
 under the stream's lock and only while it is not done; ending it (a newer request,
@@ -20,6 +21,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import logging
+import math
 import threading
 import time
 from enum import Enum
@@ -34,6 +36,14 @@ log = logging.getLogger("wayplan.zenoh")
 
 # A stream that is not realtime sends this many commands per turn of the scheduler.
 BATCH = 256
+# Streams start on a grid of this period. At a rate whose period is a whole number of
+# ticks (20 Hz: 10), every due time of a stream is then on the grid, and the streams due
+# in the same tick are fired in one pass: the scheduler wakes once per tick at most, not
+# once per command (200 streams at 20 Hz: 200 wake-ups a second, not 4,000), and Zenoh
+# sends the commands of a pass to one robot process in one batch. Starting up to a tick
+# late shifts a stream's schedule, not its period; no command is fired before its time.
+TICK_S = 0.005
+_RANKS = itertools.count()  # streams in the order they began
 # Why a stream ended, for the final status's message.
 _STOP_MESSAGES = {
     StreamStop.SUPERSEDED: "a newer request for this robot took over",
@@ -69,6 +79,11 @@ class StreamOutput(Protocol):
         """A zero Twist on the robot's cmd_vel key (``request_id``: the stream it ends)."""
 
 
+def on_tick(t: float) -> float:
+    """The first tick of the grid at or after ``t`` (monotonic seconds)."""
+    return math.ceil(t / TICK_S) * TICK_S
+
+
 class Phase(Enum):
     PLANNING = "planning"  # queued or on a plan worker
     STREAMING = "streaming"  # the scheduler paces its commands
@@ -85,6 +100,7 @@ class CommandStream:
 
     def __init__(self, robot_id: str, output: StreamOutput, book: StreamBook) -> None:
         self.robot_id = robot_id
+        self.rank = next(_RANKS)  # its place among the streams fired in the same tick
         self.request_id: str | None = None
         self.cancel = threading.Event()
         self.phase = Phase.PLANNING
@@ -170,7 +186,7 @@ class CommandStream:
             self._commands = commands
             self.channel = self._output.open_commands(self)
             self._final_status, self._final_message = final_status, final_message
-            self._t0 = time.monotonic()
+            self._t0 = on_tick(time.monotonic())
             return self._t0
 
     # ------------------------------------------------------ the scheduler
@@ -313,7 +329,9 @@ class StreamBook:
         return stream if stream.end(StreamStop.STOPPED) else None
 
     def heartbeat(self, robot_id: str) -> None:
-        stream = self.current(robot_id)
+        """On a Zenoh callback thread, hundreds of times a second: one dict read (atomic
+        under the GIL, so no lock) and a float store."""
+        stream = self._current.get(robot_id)
         if stream is not None:
             stream.heartbeat(time.monotonic())
 
@@ -325,6 +343,11 @@ class StreamBook:
     def __len__(self) -> int:
         with self._lock:
             return len(self._current)
+
+
+def _in_pass(entry: tuple[float, int, CommandStream]) -> tuple[int, int]:
+    due, _, stream = entry
+    return round(due / TICK_S), stream.rank
 
 
 class Lateness:
@@ -360,8 +383,9 @@ class Lateness:
 
 
 class CommandScheduler:
-    """One thread that fires every streaming :class:`CommandStream` when it is due;
-    ``lateness`` says how far behind (logged at shutdown)."""
+    """One thread that fires every streaming :class:`CommandStream` when it is due, all
+    the streams due by the time it wakes in one pass; ``lateness`` says how far behind
+    each firing was, ``passes`` how many wake-ups it took (both logged at shutdown)."""
 
     def __init__(self, name: str = "wayplan-cmd-vel") -> None:
         self.name = name
@@ -370,6 +394,8 @@ class CommandScheduler:
         self._changed = threading.Condition()
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._firing = 0  # streams taken off the heap for this pass, not yet fired
+        self.passes = 0  # wake-ups that fired something
         self.lateness = Lateness()
 
     def start(self) -> None:
@@ -384,7 +410,7 @@ class CommandScheduler:
 
     def __len__(self) -> int:
         with self._changed:
-            return len(self._heap)
+            return len(self._heap) + self._firing
 
     def close(self) -> None:
         with self._changed:
@@ -394,7 +420,8 @@ class CommandScheduler:
             self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
-        heap = self._heap
+        heap, lateness = self._heap, self.lateness
+        due_now: list[tuple[float, int, CommandStream]] = []
         while True:
             with self._changed:
                 while not self._closed:
@@ -407,14 +434,27 @@ class CommandScheduler:
                         self._changed.wait()
                 if self._closed:
                     return
-                due, _, stream = heapq.heappop(heap)
-            now = time.monotonic()
-            self.lateness.add(now - due)
-            try:
-                following = stream.fire(now)
-            except Exception:  # a bug: end this stream, keep pacing the others
-                log.exception("command stream for robot %s failed", stream.robot_id)
-                stream.abort()
-                following = None
-            if following is not None:
-                self.add(stream, following)
+                # Every stream due by now, in one pass: on the tick grid, the streams
+                # that share a tick wake the thread once between them.
+                now = time.monotonic()
+                while heap and heap[0][0] <= now:
+                    due_now.append(heapq.heappop(heap))
+                # Tick by tick, and within a tick always in the same order, so a stream's
+                # place in its pass (and its share of the pass's time) is the same every
+                # period: due times that share a tick differ by float rounding only.
+                due_now.sort(key=_in_pass)
+                self._firing = len(due_now)
+                self.passes += 1
+            for due, _, stream in due_now:
+                self._firing -= 1  # the stream being fired is off the scheduler
+                now = time.monotonic()
+                lateness.add(now - due)
+                try:
+                    following = stream.fire(now)
+                except Exception:  # a bug: end this stream, keep pacing the others
+                    log.exception("command stream for robot %s failed", stream.robot_id)
+                    stream.abort()
+                    following = None
+                if following is not None:
+                    self.add(stream, following)
+            due_now.clear()

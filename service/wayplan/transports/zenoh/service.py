@@ -11,7 +11,7 @@ from wayplan.engine import Engine
 from wayplan.logs import configure_logging
 from wayplan.settings import WayplanSettings
 from wayplan.transports.zenoh.transport import ZenohTransport
-from wayplan.workers import WorkerPool
+from wayplan.workers import WorkerPool, freeze_warm_objects
 
 log = logging.getLogger("wayplan")
 
@@ -28,6 +28,7 @@ def run_zenoh_service(settings: WayplanSettings) -> None:
     try:
         engine = Engine(settings)
         engine.warmup()  # compile or load every kernel before the token says "alive"
+        freeze_warm_objects()
         with WorkerPool.for_plans(settings) as pool:
             transport = ZenohTransport(settings, engine, pool)
             transport.start()

@@ -198,6 +198,7 @@ class ZenohTransport:
                 self.replica_id,
                 event="command_scheduler",
                 **self._paced.lateness.summary(),
+                passes=self._paced.passes,
             )
         if self._own_step_pool:
             self.step_pool.shutdown(wait=False)
@@ -629,9 +630,12 @@ class _RobotPublisher:
         session = transport._session
         if session is None:
             return None
-        # Realtime: express, sent at once rather than held for a batch (the period is the
-        # point). As fast as possible: batched, and waiting for a slow receiver.
-        options = _options(stream) if stream.lossless else {"express": True}
+        # Realtime: not express. The scheduler fires the streams due in a tick together,
+        # and Zenoh's batching sends them in one batch per link as soon as its sender is
+        # free: about half the CPU per command of express (a write each), and the streams
+        # pace better for it (docs/zenoh.md). As fast as possible: waiting for a slow
+        # receiver.
+        options = _options(stream)
         try:
             publisher = session.declare_publisher(
                 transport.keys.robot_cmd_vel(stream.robot_id), encoding=JSON, **options
