@@ -29,12 +29,15 @@ from wayplan.workers import WorkerPool
 log = logging.getLogger("wayplan")
 
 
-def _config(settings: WayplanSettings, engine: Engine | None, **overrides: object):
+def _config(
+    settings: WayplanSettings, engine: Engine | None, *, freeze: bool = False, **overrides: object
+):
     import uvicorn
 
     from wayplan.transports.http import create_app
 
-    app = create_app(settings, engine=engine if engine is not None else Engine(settings))
+    engine = engine if engine is not None else Engine(settings)
+    app = create_app(settings, engine=engine, freeze_after_warm_up=freeze)
     options: dict[str, object] = {
         "host": settings.host,
         "port": settings.port,
@@ -112,7 +115,8 @@ def serve(settings: WayplanSettings) -> None:
             sock.getsockname()[1],
             "on" if settings.zenoh_enabled else "off",
         )
-        stopped_by = _run_until_signal(uvicorn.Server(_config(settings, None)), sock)
+        server = uvicorn.Server(_config(settings, None, freeze=True))
+        stopped_by = _run_until_signal(server, sock)
     finally:
         sock.close()
     log.info("wayplan stopped on %s", stopped_by)

@@ -374,9 +374,7 @@ def read_rows(
             required |= 1 << k
     rows = 0
     while i < stop and rows < capacity:
-        i, seen = _row(
-            buf, i, stop, layout, ints, floats, rows, pending_text, pending_at, pending
-        )
+        i, seen = _row(buf, i, stop, layout, ints, floats, rows, pending_text, pending_at, pending)
         if i < 0 or seen & required != required:
             return FALL_BACK
         rows += 1

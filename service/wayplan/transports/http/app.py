@@ -26,14 +26,18 @@ from wayplan.transports.http.middleware import (
 )
 from wayplan.transports.http.openapi import custom_openapi
 from wayplan.transports.http.routes import ROUTERS
-from wayplan.workers import WorkerPool
+from wayplan.workers import WorkerPool, freeze_warm_objects
 
 log = logging.getLogger("wayplan.http")
 
 
-def create_app(settings: WayplanSettings, *, engine: Engine | None = None) -> FastAPI:
+def create_app(
+    settings: WayplanSettings, *, engine: Engine | None = None, freeze_after_warm_up: bool = False
+) -> FastAPI:
     """The HTTP app. Its lifespan owns the worker pool, the kernel warm-up and, when
-    ``settings.zenoh_enabled``, the Zenoh transport sharing the same engine and pool."""
+    ``settings.zenoh_enabled``, the Zenoh transport sharing the same engine and pool.
+    ``freeze_after_warm_up``: the process serves this app alone (``wayplan serve``), so
+    what the warm-up leaves alive is frozen out of the cycle collector's reach."""
     engine = engine if engine is not None else Engine(settings)
 
     @asynccontextmanager
@@ -41,7 +45,7 @@ def create_app(settings: WayplanSettings, *, engine: Engine | None = None) -> Fa
         state = app.state
         state.pool = WorkerPool.for_plans(settings)
         state.step_pool = WorkerPool.for_steps(settings)
-        _start_warm_up(engine, state.warm)
+        _start_warm_up(engine, state.warm, freeze=freeze_after_warm_up)
         try:
             if settings.zenoh_enabled:
                 from wayplan.transports.zenoh import ZenohTransport
@@ -85,7 +89,7 @@ def create_app(settings: WayplanSettings, *, engine: Engine | None = None) -> Fa
     return app
 
 
-def _start_warm_up(engine: Engine, done: threading.Event) -> None:
+def _start_warm_up(engine: Engine, done: threading.Event, *, freeze: bool) -> None:
     """Compile or load every kernel in a daemon thread, setting ``done`` when it is over:
     a stop (Ctrl-C) during a long first compile then ends the process at once instead
     of waiting for the compiler, as an executor thread would make it."""
@@ -97,6 +101,8 @@ def _start_warm_up(engine: Engine, done: threading.Event) -> None:
         except Exception:
             log.exception("kernel warm-up failed; /readyz stays false")
             return
+        if freeze:
+            freeze_warm_objects()
         done.set()
         log.info("kernels ready in %.0f ms", (time.perf_counter() - started) * 1000.0)
 
