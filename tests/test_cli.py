@@ -580,6 +580,26 @@ print(json.dumps([code, sorted(sys.modules)]))
     assert [m for m in modules if m.startswith(unwanted)] == []
 
 
+def test_a_plan_builds_only_the_wire_models_it_uses() -> None:
+    """Start-up: the wire models' validators are built on first use; a service's warm-up
+    (``build_all``) builds every one."""
+    program = """
+import json
+from wayplan.cli import main
+from wayplan.models import build_all, wire_models
+code = main(["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"])
+unbuilt = sorted(m.__name__ for m in wire_models() if not m.__pydantic_complete__)
+build_all()
+left = [m.__name__ for m in wire_models() if not m.__pydantic_complete__]
+print(json.dumps([code, unbuilt, left]))
+"""
+    code, unbuilt, left = json.loads(run_python(program).stdout.splitlines()[-1])
+    assert code == 0
+    assert {"StepRequest", "StepResult", "ValidatePathRequest", "ErrorReply"} <= set(unbuilt)
+    assert not {"PlanRequest", "PlanResult"} & set(unbuilt)
+    assert left == []
+
+
 def run_python(program: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
     proc = subprocess.run(

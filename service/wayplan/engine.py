@@ -559,8 +559,10 @@ class Engine:
     def warmup(self) -> None:
         """Compile (or load from the numba cache) every kernel, so no request pays for it."""
         from wayplan import render
+        from wayplan.models import build_all
         from wayplan.planners.warmup import warm_every_planner
 
+        build_all()  # the wire models' validators and serializers
         warm_every_planner()
         _warm_inflation()
         paths.warm()

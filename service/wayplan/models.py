@@ -30,8 +30,15 @@ FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 NodeId = int | str
 
 
+# defer_build: a model's validator and serializer are built when it is first used, not
+# at import. A process that plans once (the CLI) builds the few models a plan touches,
+# not all of them (~50 ms of start-up); a service builds them all in its warm-up
+# (build_all), so no request pays for it.
+_DEFERRED = ConfigDict(defer_build=True)
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", **_DEFERRED)
 
 
 # --------------------------------------------------------------------- points
@@ -1122,7 +1129,7 @@ class ErrorItem(BaseModel):
     """One reason a request cannot run. Extra keys are facts about it (``valid``: the
     valid names; ``max_cells``, ``retry_after_s``, ...)."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", **_DEFERRED)
 
     loc: list[str | int] = Field(
         description="path to the offending field; [] for the whole request"
@@ -1251,3 +1258,19 @@ class AvoiderInfo(_Model):
     description: str
     modes: list[str]
     options_schema: dict[str, Any]
+
+
+def wire_models() -> list[type[BaseModel]]:
+    """Every model this module defines."""
+    return [
+        value
+        for value in globals().values()
+        if isinstance(value, type) and issubclass(value, BaseModel) and value.__module__ == __name__
+    ]
+
+
+def build_all() -> None:
+    """Build every wire model that is not built yet (see ``_DEFERRED``)."""
+    for model in wire_models():
+        if not model.__pydantic_complete__:
+            model.model_rebuild()
