@@ -600,6 +600,30 @@ print(json.dumps([code, unbuilt, left]))
     assert left == []
 
 
+def test_a_plan_loads_scipys_blas_module_alone_and_compiled_code_still_calls_blas() -> None:
+    """Start-up: numba's check for BLAS finds scipy's capsule module loaded by itself, so
+    scipy.linalg stays unimported; compiled code calls BLAS through it all the same, and a
+    later ``import scipy.linalg`` is whole."""
+    program = """
+import json, sys
+import numba
+import numpy as np
+from wayplan.cli import main
+code = main(["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"])
+linalg_loaded = "scipy.linalg" in sys.modules
+a = np.arange(12.0).reshape(3, 4)
+product = numba.njit(lambda x, y: x @ y)(a, a.T)  # dgemm through scipy's capsules
+import scipy.linalg
+solved = scipy.linalg.solve(product + np.eye(3), np.ones(3))
+print(json.dumps([code, linalg_loaded, product.tolist(), solved.tolist()]))
+"""
+    code, linalg_loaded, product, solved = json.loads(run_python(program).stdout.splitlines()[-1])
+    a = np.arange(12.0).reshape(3, 4)
+    assert code == 0 and not linalg_loaded
+    assert np.array_equal(product, a @ a.T)
+    assert np.allclose((a @ a.T + np.eye(3)) @ np.array(solved), 1.0)
+
+
 def run_python(program: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
     proc = subprocess.run(
