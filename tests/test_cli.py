@@ -45,14 +45,20 @@ def no_traceback(proc: subprocess.CompletedProcess) -> None:
     assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr
 
 
-def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
-    """``wayplan planners | head -1``: the pipe closes before the listing is written."""
+@pytest.mark.parametrize(
+    "command",
+    [["planners"], ["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"]],
+)
+def test_a_reader_that_goes_away_ends_the_command_quietly(command: list[str]) -> None:
+    """``wayplan planners | head -1``: the pipe closes before the listing is written (a
+    plan's summary fits stdout's buffer: its flush at the end meets the closed pipe)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
+    env.pop("PYTHONUNBUFFERED", None)  # buffered, as a pipe is by default
     read, write = os.pipe()
     os.close(read)  # nobody will ever read: the first write raises EPIPE
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "wayplan", "planners"],
+            [sys.executable, "-m", "wayplan", *command],
             stdout=write,
             stderr=subprocess.PIPE,
             text=True,

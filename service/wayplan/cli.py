@@ -401,6 +401,9 @@ def _glue_negative_coordinates(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``argv`` None: the process's own command line (the ``wayplan`` command), and the
+    process ends as soon as a plan is written (``_end_process``)."""
+    whole_process = argv is None
     argv = sys.argv[1:] if argv is None else argv
     try:
         if argv[:1] == ["sim"]:
@@ -410,9 +413,14 @@ def main(argv: list[str] | None = None) -> int:
             return sim_main(argv[1:])
         args = _parser().parse_args(_glue_negative_coordinates(argv))
         if args.command == "plan":
-            return _plan(args)
+            code = _plan(args)
+            if whole_process:
+                _end_process(code)
+            return code
         if args.command == "planners":
-            return _planners()
+            code = _planners()
+            sys.stdout.flush()  # a closed pipe is met here, not in the flush at exit
+            return code
         return _serve(args)
     except KeyboardInterrupt:  # Ctrl-C before the service took over its signals
         print("wayplan: interrupted", file=sys.stderr)
@@ -422,6 +430,20 @@ def main(argv: list[str] | None = None) -> int:
         # do. Point stdout at devnull so the interpreter's final flush does not fail too.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, what a shell reports for a killed writer
+
+
+def _end_process(code: int) -> None:
+    """Run the exit handlers, flush the output and end the process without tearing the
+    interpreter down: after a plan that is freeing what start-up built (numba's typing
+    tables, the kernels' JIT memory, a thousand modules), ~40 ms that save nothing. No
+    thread is left running and every file is closed by now. A flush to a closed pipe
+    raises BrokenPipeError here, which ``main`` handles as before."""
+    import atexit
+
+    atexit._run_exitfuncs()  # logging's flush, numba's shutdown flags, finalizers
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":
