@@ -559,7 +559,8 @@ print(json.dumps([code, loaded]))
 
 def test_an_astar_plan_imports_no_other_planner_nor_the_online_or_drawing_code() -> None:
     """Start-up: the plan loads its own planner's module and kernels only; the avoiders,
-    the potential fields, the renderer and Pillow (no PNG map, no --png) stay out."""
+    the potential fields, the path follower (no commands asked for), the renderer and
+    Pillow (no PNG map, no --png) stay out."""
     program = """
 import json, sys
 from wayplan.cli import main
@@ -577,6 +578,8 @@ print(json.dumps([code, sorted(sys.modules)]))
         "wayplan.avoiders.tangent_bug",
         "wayplan.avoiders.potential_field",
         "wayplan.fields",
+        "wayplan.follower",
+        "wayplan.kernels.follow",
         "wayplan.kernels.bug",
         "wayplan.kernels.potential",
         "wayplan.render",

@@ -29,7 +29,6 @@ from wayplan.errors import (
     ReplyTooLarge,
     StartOutsideMap,
 )
-from wayplan.follower import LIMIT_NAMES, FollowerParams, rollout_on_grid
 from wayplan.graph import Graph
 from wayplan.grid import Grid, clamp_cell
 from wayplan.kernels.poses import cell_centres, finish_poses
@@ -392,6 +391,9 @@ class Engine:
     ) -> None:
         """The commands that drive the path: the follower simulated on the plan's grid.
         A predicted collision, or no arrival in time, becomes the result's status."""
+        # Imported by the first plan that asks for commands (start-up of one that does not)
+        from wayplan.follower import LIMIT_NAMES, FollowerParams, rollout_on_grid
+
         spec = request.commands
         assert spec is not None
         run = rollout_on_grid(
