@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint schemas bench clean kernel-cache
+.PHONY: run test lint schemas bench clean kernel-cache bytecode
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,7 +26,14 @@ kernel-cache:
 		echo "$(KERNEL_HASH)" > .kernel-cache-hash; \
 	fi
 
-run: $(STAMP) kernel-cache
+# An editable install is not byte-compiled, and with PYTHONDONTWRITEBYTECODE set (as in
+# many containers) Python compiles every module of the service from source in every
+# process: ~20 ms of each `wayplan plan`. Compiled here, as pip does for a wheel; only
+# files changed since the last run are compiled again.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q service clients
+
+run: $(STAMP) kernel-cache bytecode
 	$(BIN)/wayplan serve --host 127.0.0.1 --port 8000
 
 lint: $(STAMP)
@@ -39,7 +46,7 @@ test: lint kernel-cache
 schemas: $(STAMP)
 	$(BIN)/python -m wayplan.schemas schemas
 
-bench: $(VENV)/.bench kernel-cache
+bench: $(VENV)/.bench kernel-cache bytecode
 	$(BIN)/python -m bench
 
 clean:
