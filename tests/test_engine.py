@@ -17,7 +17,7 @@ from reference.support import Nav2Map, costmap_spec, open_cost, read_pgm
 
 from wayplan.errors import InvalidPlanner, InvalidRequest, PlanStatus
 from wayplan.grid import LETHAL
-from wayplan.models import PlanRequest, PlanResult
+from wayplan.models import PlanRequest, PlanResult, wire_models
 from wayplan.planners import registry
 
 PLANNERS = [spec.name for spec in registry.all_planners()]
@@ -458,8 +458,10 @@ def test_nav2_unknown_space_is_blocked_unless_allowed(engine, rosmaps_dir: Path)
     assert allowed.status == PlanStatus.SUCCEEDED and allowed.path.cells == [cell]
 
 
-def test_warmup_runs_every_planner(engine) -> None:
+def test_warmup_runs_every_planner_and_builds_every_wire_model(engine) -> None:
     engine.warmup()  # compiles (or loads) every kernel; must not raise
+    # Built on first use elsewhere (defer_build): a service's requests must not pay for it.
+    assert [m.__name__ for m in wire_models() if not m.__pydantic_complete__] == []
 
 
 def test_node_point_on_a_grid_is_rejected(engine) -> None:
