@@ -609,28 +609,73 @@ print(json.dumps([code, unbuilt, left]))
     assert left == []
 
 
-def test_a_plan_loads_scipys_blas_module_alone_and_compiled_code_still_calls_blas() -> None:
-    """Start-up: numba's check for BLAS finds scipy's capsule module loaded by itself, so
-    scipy.linalg stays unimported; compiled code calls BLAS through it all the same, and a
-    later ``import scipy.linalg`` is whole."""
-    program = """
-import json, sys
+# main(ARGS) with its output captured, and which of numba's compiler modules it imported:
+# numba.misc.cffiimpl is imported by the refresh of numba's compiler context alone;
+# numba.np.arraymath by it too (with scipy.linalg, for its BLAS check), or by a cached
+# kernel that uses one of its functions.
+PLAN_IN_A_PROCESS = """
+import contextlib, io, json, sys
+from wayplan.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    code = main(sys.argv[1:])
+compiler = {"numba.misc.cffiimpl", "numba.np.arraymath", "scipy.linalg"} & set(sys.modules)
+print(json.dumps([code, sorted(compiler), out.getvalue()]))
+"""
+
+DEMO = ["--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"]
+
+
+def test_a_plan_loads_its_kernels_without_numbas_compiler_and_compiling_still_works() -> None:
+    """Start-up: with the kernels in the numba cache (the first run fills it), a plan
+    loads them without numba's compiler context (``wayplan.startup``), so neither its
+    implementations nor scipy.linalg are imported; after the plan, compiling works as
+    always, BLAS calls included."""
+    program = (
+        PLAN_IN_A_PROCESS
+        + """
 import numba
 import numpy as np
-from wayplan.cli import main
-code = main(["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"])
-linalg_loaded = "scipy.linalg" in sys.modules
 a = np.arange(12.0).reshape(3, 4)
-product = numba.njit(lambda x, y: x @ y)(a, a.T)  # dgemm through scipy's capsules
-import scipy.linalg
-solved = scipy.linalg.solve(product + np.eye(3), np.ones(3))
-print(json.dumps([code, linalg_loaded, product.tolist(), solved.tolist()]))
+product = numba.njit(lambda x, y: x @ y)(a, a.T)
+print(json.dumps(product.tolist()))
 """
-    code, linalg_loaded, product, solved = json.loads(run_python(program).stdout.splitlines()[-1])
+    )
+    run_python(program, "plan", *DEMO)
+    lines = run_python(program, "plan", *DEMO).stdout.splitlines()
+    code, compiler, _ = json.loads(lines[-2])
     a = np.arange(12.0).reshape(3, 4)
-    assert code == 0 and not linalg_loaded
-    assert np.array_equal(product, a @ a.T)
-    assert np.allclose((a @ a.T + np.eye(3)) @ np.array(solved), 1.0)
+    assert code == 0 and compiler == []
+    assert np.array_equal(json.loads(lines[-1]), a @ a.T)
+
+
+# What a plan's result says, less its timing.
+SAME_FIELDS = ("status", "planner", "path", "cost", "length_m", "expanded", "message")
+
+
+@pytest.mark.parametrize("planner", sorted(spec.name for spec in registry.all_planners()))
+def test_every_planner_plans_from_the_cli_as_in_process(planner: str) -> None:
+    """The CLI's kernels, loaded without numba's compiler context, compute what the same
+    kernels compute in a process that loaded it (this one)."""
+    from wayplan.engine import Engine
+    from wayplan.models import PlanRequest
+    from wayplan.settings import WayplanSettings
+
+    request = {
+        "map": {"kind": "builtin", "name": "demo"},
+        "start": {"x": 0.5, "y": 0.5},
+        "goal": {"x": 9.0, "y": 1.0},
+        "planner": planner,
+    }
+    engine = Engine(WayplanSettings())
+    engine.warm_up_for(PlanRequest.model_validate(request))  # fills the numba cache
+    here = engine.plan(PlanRequest.model_validate(request)).model_dump(mode="json")
+    args = ["plan", *DEMO, "--planner", planner, "--json"]
+    code, compiler, out = json.loads(run_python(PLAN_IN_A_PROCESS, *args).stdout)
+    there = json.loads(out)
+    assert "numba.misc.cffiimpl" not in compiler
+    assert code == (0 if here["status"] == "SUCCEEDED" else 1)
+    assert {k: there[k] for k in SAME_FIELDS} == {k: here[k] for k in SAME_FIELDS}
 
 
 def run_python(program: str, *args: str) -> subprocess.CompletedProcess:

@@ -152,50 +152,14 @@ def _plan(args: argparse.Namespace) -> int:
     # Nothing in a plan calls BLAS; numpy's and scipy's OpenBLAS would each start a pool
     # of worker threads at import (~0.1 s of start-up on 2 cores). A user's value stands.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    _load_blas_capsules()
+    from wayplan.startup import kernels_loaded_without_compiler
+
     try:
-        return _plan_once(args)
+        with kernels_loaded_without_compiler():
+            return _plan_once(args)
     finally:
         gc.freeze()
         gc.enable()
-
-
-_CYTHON_BLAS = "scipy.linalg.cython_blas"
-
-
-def _load_blas_capsules() -> None:
-    """Load scipy's BLAS capsule module by itself, ahead of numba.
-
-    numba's first compile or cache load imports ``numba.np.arraymath``, whose import-time
-    check for BLAS imports ``scipy.linalg.cython_blas``, and with it the whole of
-    ``scipy.linalg`` (~0.1 s: its array-API layer imports numpy.f2py and numpy.testing).
-    The check, and compiled code that calls BLAS, use only that extension module; once
-    it is in ``sys.modules``, their imports find it there (a later ``import scipy.linalg``
-    works, without a ``cython_blas`` attribute). Not done if scipy.linalg is loaded
-    already, nor where scipy is laid out otherwise: numba then imports it as usual."""
-    if "scipy.linalg" in sys.modules or _CYTHON_BLAS in sys.modules:
-        return
-    import importlib.machinery
-    import importlib.util
-
-    try:
-        import scipy
-    except ImportError:
-        return
-    found = importlib.machinery.PathFinder.find_spec(
-        "cython_blas", [os.path.join(path, "linalg") for path in scipy.__path__]
-    )
-    if found is None or not isinstance(found.loader, importlib.machinery.ExtensionFileLoader):
-        return
-    spec = importlib.util.spec_from_file_location(_CYTHON_BLAS, found.origin)
-    if spec is None or spec.loader is None:
-        return
-    try:
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[_CYTHON_BLAS] = module
-        spec.loader.exec_module(module)
-    except ImportError:
-        sys.modules.pop(_CYTHON_BLAS, None)
 
 
 def _plan_once(args: argparse.Namespace) -> int:
