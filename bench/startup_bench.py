@@ -8,13 +8,18 @@ in a fresh process, with this checkout on its path and the numba cache already f
 (one run before the samples). Reported: the median, minimum and maximum wall time, the
 median CPU time (user + system) of the child, and the load average, since on the shared
 2-core machine wall time includes waiting for a core. Target (issue 8): <= 0.8 s wall.
-``PYTHONDONTWRITEBYTECODE`` is reported too: when set, every module of the service is
-compiled from source in every run, as an installed package's are not.
+
+The checkout's modules are byte-compiled first, as an installed package's are (pip
+compiles a wheel's, ``make`` the checkout's): with ``PYTHONDONTWRITEBYTECODE`` set, which
+is reported, Python would otherwise compile every module of the service from source in
+every run. ``--from-source`` skips that step (bytecode an earlier run compiled is still
+read: delete the checkout's ``*.pyc`` to measure compiling from source).
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import os
 import resource
 import statistics
@@ -27,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import maps
-from bench.transport import child_env
+from bench.transport import ROOT, child_env
 from wayplan.grid import LETHAL
 
 TARGET_S = 0.8
@@ -69,7 +74,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench startup", description=__doc__)
     parser.add_argument("--repeat", type=int, default=9)
     parser.add_argument("--size", type=int, default=1000, help="map side in cells")
+    parser.add_argument(
+        "--from-source",
+        action="store_true",
+        help="do not byte-compile the checkout first (see above)",
+    )
     args = parser.parse_args(argv)
+    if not args.from_source:
+        for tree in ("service", "clients"):
+            compileall.compile_dir(ROOT / tree, quiet=1)
 
     bench_map = maps.random_map(args.size)
     with tempfile.TemporaryDirectory() as tmp:
@@ -97,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         f"wall median {median:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
         f"cpu median {statistics.median(cpus):.3f} s; load average {load_before} before, "
         f"{_load()} after; PYTHONDONTWRITEBYTECODE="
-        f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '') or 'unset'}; target wall <= "
+        f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '') or 'unset'}, bytecode "
+        f"{'not compiled first' if args.from_source else 'compiled first'}; target wall <= "
         f"{TARGET_S:g} s: {'PASS' if median <= TARGET_S else 'MISS'}"
     )
     return 0 if median <= TARGET_S else 1
