@@ -45,14 +45,20 @@ def no_traceback(proc: subprocess.CompletedProcess) -> None:
     assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr
 
 
-def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
-    """``wayplan planners | head -1``: the pipe closes before the listing is written."""
+@pytest.mark.parametrize(
+    "command",
+    [["planners"], ["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"]],
+)
+def test_a_reader_that_goes_away_ends_the_command_quietly(command: list[str]) -> None:
+    """``wayplan planners | head -1``: the pipe closes before the listing is written (a
+    plan's summary fits stdout's buffer: its flush at the end meets the closed pipe)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO / "service")])}
+    env.pop("PYTHONUNBUFFERED", None)  # buffered, as a pipe is by default
     read, write = os.pipe()
     os.close(read)  # nobody will ever read: the first write raises EPIPE
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "wayplan", "planners"],
+            [sys.executable, "-m", "wayplan", *command],
             stdout=write,
             stderr=subprocess.PIPE,
             text=True,
@@ -553,7 +559,8 @@ print(json.dumps([code, loaded]))
 
 def test_an_astar_plan_imports_no_other_planner_nor_the_online_or_drawing_code() -> None:
     """Start-up: the plan loads its own planner's module and kernels only; the avoiders,
-    the potential fields, the renderer and Pillow (no PNG map, no --png) stay out."""
+    the potential fields, the path follower (no commands asked for), the renderer and
+    Pillow (no PNG map, no --png) stay out."""
     program = """
 import json, sys
 from wayplan.cli import main
@@ -571,6 +578,8 @@ print(json.dumps([code, sorted(sys.modules)]))
         "wayplan.avoiders.tangent_bug",
         "wayplan.avoiders.potential_field",
         "wayplan.fields",
+        "wayplan.follower",
+        "wayplan.kernels.follow",
         "wayplan.kernels.bug",
         "wayplan.kernels.potential",
         "wayplan.render",
@@ -578,6 +587,95 @@ print(json.dumps([code, sorted(sys.modules)]))
     )
     assert code == 0
     assert [m for m in modules if m.startswith(unwanted)] == []
+
+
+def test_a_plan_builds_only_the_wire_models_it_uses() -> None:
+    """Start-up: the wire models' validators are built on first use; a service's warm-up
+    (``build_all``) builds every one."""
+    program = """
+import json
+from wayplan.cli import main
+from wayplan.models import build_all, wire_models
+code = main(["plan", "--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"])
+unbuilt = sorted(m.__name__ for m in wire_models() if not m.__pydantic_complete__)
+build_all()
+left = [m.__name__ for m in wire_models() if not m.__pydantic_complete__]
+print(json.dumps([code, unbuilt, left]))
+"""
+    code, unbuilt, left = json.loads(run_python(program).stdout.splitlines()[-1])
+    assert code == 0
+    assert {"StepRequest", "StepResult", "ValidatePathRequest", "ErrorReply"} <= set(unbuilt)
+    assert not {"PlanRequest", "PlanResult"} & set(unbuilt)
+    assert left == []
+
+
+# main(ARGS) with its output captured, and which of numba's compiler modules it imported:
+# numba.misc.cffiimpl is imported by the refresh of numba's compiler context alone;
+# numba.np.arraymath by it too (with scipy.linalg, for its BLAS check), or by a cached
+# kernel that uses one of its functions.
+PLAN_IN_A_PROCESS = """
+import contextlib, io, json, sys
+from wayplan.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    code = main(sys.argv[1:])
+compiler = {"numba.misc.cffiimpl", "numba.np.arraymath", "scipy.linalg"} & set(sys.modules)
+print(json.dumps([code, sorted(compiler), out.getvalue()]))
+"""
+
+DEMO = ["--map", "builtin:demo", "--start", "0.5,0.5", "--goal", "9,1"]
+
+
+def test_a_plan_loads_its_kernels_without_numbas_compiler_and_compiling_still_works() -> None:
+    """Start-up: with the kernels in the numba cache (the first run fills it), a plan
+    loads them without numba's compiler context (``wayplan.startup``), so neither its
+    implementations nor scipy.linalg are imported; after the plan, compiling works as
+    always, BLAS calls included."""
+    program = (
+        PLAN_IN_A_PROCESS
+        + """
+import numba
+import numpy as np
+a = np.arange(12.0).reshape(3, 4)
+product = numba.njit(lambda x, y: x @ y)(a, a.T)
+print(json.dumps(product.tolist()))
+"""
+    )
+    run_python(program, "plan", *DEMO)
+    lines = run_python(program, "plan", *DEMO).stdout.splitlines()
+    code, compiler, _ = json.loads(lines[-2])
+    a = np.arange(12.0).reshape(3, 4)
+    assert code == 0 and compiler == []
+    assert np.array_equal(json.loads(lines[-1]), a @ a.T)
+
+
+# What a plan's result says, less its timing.
+SAME_FIELDS = ("status", "planner", "path", "cost", "length_m", "expanded", "message")
+
+
+@pytest.mark.parametrize("planner", sorted(spec.name for spec in registry.all_planners()))
+def test_every_planner_plans_from_the_cli_as_in_process(planner: str) -> None:
+    """The CLI's kernels, loaded without numba's compiler context, compute what the same
+    kernels compute in a process that loaded it (this one)."""
+    from wayplan.engine import Engine
+    from wayplan.models import PlanRequest
+    from wayplan.settings import WayplanSettings
+
+    request = {
+        "map": {"kind": "builtin", "name": "demo"},
+        "start": {"x": 0.5, "y": 0.5},
+        "goal": {"x": 9.0, "y": 1.0},
+        "planner": planner,
+    }
+    engine = Engine(WayplanSettings())
+    engine.warm_up_for(PlanRequest.model_validate(request))  # fills the numba cache
+    here = engine.plan(PlanRequest.model_validate(request)).model_dump(mode="json")
+    args = ["plan", *DEMO, "--planner", planner, "--json"]
+    code, compiler, out = json.loads(run_python(PLAN_IN_A_PROCESS, *args).stdout)
+    there = json.loads(out)
+    assert "numba.misc.cffiimpl" not in compiler
+    assert code == (0 if here["status"] == "SUCCEEDED" else 1)
+    assert {k: there[k] for k in SAME_FIELDS} == {k: here[k] for k in SAME_FIELDS}
 
 
 def run_python(program: str, *args: str) -> subprocess.CompletedProcess:
