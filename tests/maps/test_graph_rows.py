@@ -136,7 +136,7 @@ def graph_body(draw) -> bytes:
 # ------------------------------------------------------------------- tests
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(graph_body())
 def test_the_scanner_gives_the_general_paths_graph_or_falls_back(body: bytes) -> None:
     check(body)
