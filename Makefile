@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint schemas bench clean kernel-cache bytecode
+.PHONY: run test lint schemas bench clean kernel-cache kernels bytecode
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,12 @@ kernel-cache:
 		echo "$(KERNEL_HASH)" > .kernel-cache-hash; \
 	fi
 
+# Compile every kernel into the checkout's cache before the suite, as the Dockerfile does
+# at build time: from cold this takes about 50 s on 2 cores, which would otherwise fall on
+# whichever test first starts a server. Cached kernels load in about a second.
+kernels: $(STAMP) kernel-cache
+	$(BIN)/python -c "from wayplan.engine import Engine; from wayplan.settings import WayplanSettings; Engine(WayplanSettings()).warmup()"
+
 # An editable install is not byte-compiled, and with PYTHONDONTWRITEBYTECODE set (as in
 # many containers) Python compiles every module of the service from source in every
 # process: ~20 ms of each `wayplan plan`. Compiled here, as pip does for a wheel; only
@@ -40,7 +46,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check service clients tests bench
 	$(BIN)/ruff format --check service clients tests bench
 
-test: lint kernel-cache
+test: lint kernels
 	$(BIN)/python -m pytest -q
 
 schemas: $(STAMP)

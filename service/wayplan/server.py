@@ -145,7 +145,8 @@ class BackgroundServer:
 
     ``with BackgroundServer(settings) as server: httpx.get(server.url + "/healthz")``;
     leaving the block stops it. ``ready=True`` also waits for ``/readyz`` conditions
-    (kernels compiled).
+    (kernels compiled). Compiling from a cold numba cache is a minute's work on two cores,
+    not a hang, so it has its own, longer deadline.
     """
 
     def __init__(
@@ -155,12 +156,13 @@ class BackgroundServer:
         engine: Engine | None = None,
         ready: bool = True,
         timeout_s: float = 60.0,
+        warm_up_timeout_s: float = 600.0,
     ) -> None:
         import uvicorn
 
         self._server = uvicorn.Server(_config(settings, engine, host="127.0.0.1", port=0))
         self._thread = threading.Thread(target=self._server.run, name="wayplan-http", daemon=True)
-        self._ready, self._timeout_s = ready, timeout_s
+        self._ready, self._timeout_s, self._warm_up_timeout_s = ready, timeout_s, warm_up_timeout_s
         self.app = self._server.config.app
         self.url = ""
 
@@ -173,8 +175,9 @@ class BackgroundServer:
             time.sleep(0.01)
         port = self._server.servers[0].sockets[0].getsockname()[1]
         self.url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + self._warm_up_timeout_s
         while self._ready and not self.app.state.warm.is_set():
-            if time.monotonic() > deadline:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
                 raise RuntimeError("the wayplan kernels did not warm up in time")
             time.sleep(0.01)
         return self
