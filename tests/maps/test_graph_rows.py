@@ -212,6 +212,9 @@ FALLS_BACK = {
     "columns": '{"kind":"graph","nodes":{"id":[0,1]},"edges":[]}',
     "no edges": '{"kind":"graph","nodes":[{"id":0}]}',
     "a cut-off body": '{"kind":"graph","nodes":[{"id":0}],"edges":[{"from":0',
+    "another kind": '{"kind":"grid","nodes":[{"id":0}],"edges":[]}',
+    "another kind after the rows": '{"nodes":[{"id":0}],"edges":[],"kind":"costmap"}',
+    "an escaped kind": '{"kind":"gr\\u0061ph","nodes":[{"id":0}],"edges":[]}',
 }
 
 
@@ -246,7 +249,7 @@ def test_a_second_map_falls_back_since_the_last_one_wins() -> None:
         '{"kind":"graph","nodes":[{"id":0}],"edges":[{"from":0,"to":5,"cost":1}]}',
         '{"kind":"graph","nodes":[{"id":0,"x":1},{"id":1}],"edges":[]}',  # half a position
         '{"kind":"graph","nodes":[],"edges":[]}',  # no node
-        '{"kind":"grid","nodes":[{"id":0}],"edges":[]}',  # not a graph at all
+        '{"nodes":[{"id":0}],"edges":[]}',  # no kind
     ],
 )
 def test_errors_are_the_general_paths_word_for_word(graph_text: str) -> None:

@@ -134,11 +134,13 @@ def _after_value(buf, i, end, close):
 
 
 @njit(**JIT_NO_NRT)
-def graph_row_spans(buf, map_key, map_key_length, list_keys, list_key_lengths, spans):
+def graph_row_spans(buf, map_key, map_key_length, list_keys, list_key_lengths, kind, spans):
     """``spans[0:2]`` and ``spans[2:4]``: the byte spans of the arrays ``map.nodes``
-    and ``map.edges`` (``list_keys``), when the body is an object with one ``map``, an
-    object holding each of them once as an array; False (fall back) otherwise. Every
-    other value is skipped, not validated, and each byte is visited once."""
+    and ``map.edges`` (``list_keys`` rows 0 and 1), when the body is an object with one
+    ``map``, an object holding each of them once as an array; False (fall back)
+    otherwise. Every other value is skipped, not validated, and each byte is visited
+    once; but a map member ``list_keys[2]`` (its kind) that does not spell ``kind[0]``
+    (a graph's kind, quoted) ends the scan: a grid's megabyte of cells is never walked."""
     spans[:] = -1
     end = buf.shape[0]
     i = _space(buf, 0, end)
@@ -162,7 +164,11 @@ def graph_row_spans(buf, map_key, map_key_length, list_keys, list_key_lengths, s
                 value_end = _value_end(buf, i, end)
                 if value_end < 0:
                     return False
-                if k >= 0:
+                if k == 2:
+                    size = value_end - i
+                    if size != kind.shape[1] or not _spells(buf, i, kind, 0, size):
+                        return False
+                elif k >= 0:
                     if spans[2 * k] >= 0 or buf[i] != _LBRACKET:
                         return False
                     spans[2 * k] = i

@@ -115,7 +115,8 @@ _EDGES = _RowLayout.of(
     (b"from", b"to", b"cost"), [True, True, False], [False, False, False], _MIN_EDGE_ROW
 )
 _MAP = _keys(b"map")
-_LISTS = _keys(b"nodes", b"edges")
+_LISTS = _keys(b"nodes", b"edges", b"kind")
+_GRAPH_KIND = _keys(b'"graph"')[0]  # the kind's raw value, quotes included
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +141,7 @@ def lift_graph_rows(
         return None
     buf = np.frombuffer(body, dtype=np.uint8)
     spans = np.empty(4, dtype=np.int64)
-    if not graph_row_spans(buf, *_MAP, *_LISTS, spans):
+    if not graph_row_spans(buf, *_MAP, *_LISTS, _GRAPH_KIND, spans):
         return None
     node_start, node_stop, edge_start, edge_stop = (int(v) for v in spans[:4])
     nodes = _NODES.read(buf, node_start, node_stop)
