@@ -317,6 +317,9 @@ def _choices(schema: dict, prop: dict) -> str:
 def _serve(args: argparse.Namespace) -> int:
     from wayplan.server import PortUnavailable, check_zenoh_ports, serve
     from wayplan.settings import WayplanSettings
+    from wayplan.workers import keep_freed_memory
+
+    keep_freed_memory()  # before the first allocation worth keeping
 
     overrides: dict[str, Any] = {}
     if args.host:

@@ -9,8 +9,10 @@ queueing without bound.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import gc
 import os
+import sys
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -104,3 +106,34 @@ def freeze_warm_objects() -> None:
     holds the GIL for 60-70 ms on 2 cores, stalling every thread of a serving process,
     realtime command pacing included; afterwards it walks only what requests made."""
     gc.freeze()
+
+
+# glibc's mallopt parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_GLIBC_ENV = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_", "GLIBC_TUNABLES")
+
+
+def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 256 << 20) -> bool:
+    """Keep what a request frees for the next one, instead of returning it to the OS.
+
+    A 1000x1000 plan allocates about 50 MB of short-lived arrays (search buffers, the
+    path, the reply). By default glibc gives back on free a chunk above its mmap
+    threshold and a heap top above its trim threshold, and the next request faults
+    those pages in again: 2,000-4,000 page faults, 4-10 ms of a 35 ms plan. Here
+    chunks up to ``mmap_threshold`` (glibc's maximum, 32 MiB) come from the heap, and
+    an arena keeps up to ``trim_threshold`` free at its top. Larger allocations (maps
+    of tens of millions of cells) are still mapped and unmapped each time, so what is
+    kept stays bounded. Settings an operator made through glibc's environment win;
+    elsewhere than glibc, nothing changes. Returns whether the thresholds were set."""
+    if not sys.platform.startswith("linux") or any(name in os.environ for name in _GLIBC_ENV):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        libc.gnu_get_libc_version  # noqa: B018 (glibc, not musl: its mallopt does nothing)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, mmap_threshold)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, trim_threshold)
+    )
