@@ -41,23 +41,29 @@ def finish_poses(
     of the rounded points."""
     n = poses.shape[0]
     scale = 10.0**decimals
-    for i in range(n):
-        poses[i, 0] = np.rint(poses[i, 0] * scale) / scale
-        poses[i, 1] = np.rint(poses[i, 1] * scale) / scale
+    # Steps are taken between the rounded points in whole grid units, which are exact:
+    # equal steps compare equal, and a cell path has a handful of distinct ones, so a
+    # step equal to the last reuses its length and yaw instead of sqrt and atan2.
     length = 0.0
-    # A cell path has a handful of distinct steps: a step equal to the last one reuses
-    # its length and yaw (the same inputs, so the same values) instead of sqrt, atan2.
     last_dx = last_dy = math.nan
     step = yaw = 0.0
-    for i in range(n - 1):
-        dx = poses[i + 1, 0] - poses[i, 0]
-        dy = poses[i + 1, 1] - poses[i, 1]
-        if dx != last_dx or dy != last_dy:
-            step = math.sqrt(dx * dx + dy * dy)
-            yaw = np.rint(math.atan2(dy, dx) * scale) / scale
-            last_dx, last_dy = dx, dy
-        length += step
-        poses[i, 2] = yaw
+    px = py = 0.0
+    for i in range(n):
+        x = np.rint(poses[i, 0] * scale)
+        y = np.rint(poses[i, 1] * scale)
+        poses[i, 0] = x / scale
+        poses[i, 1] = y / scale
+        if i:
+            dx = x - px
+            dy = y - py
+            if dx != last_dx or dy != last_dy:
+                step = math.sqrt(dx * dx + dy * dy)
+                yaw = np.rint(math.atan2(dy, dx) * scale) / scale
+                last_dx, last_dy = dx, dy
+            length += step
+            poses[i - 1, 2] = yaw
+        px, py = x, y
+    length /= scale
     if n:
         if has_goal_yaw:
             poses[n - 1, 2] = np.rint(goal_yaw * scale) / scale

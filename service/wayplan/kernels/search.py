@@ -197,16 +197,27 @@ def trace_came(came, offsets, start, goal):
 
 
 @njit(**JIT)
-def trace_came_cells(came, offsets, start, goal, padded_width):
-    """:func:`trace_came`'s path as ``(n, 2)`` map cells ``[x, y]``, start first,
-    without the padded chain in between."""
-    n = _came_length(came, offsets, start, goal)
-    cells = np.empty((n, 2), dtype=np.int64)
+def trace_came_cells(came, offsets, move_dx, move_dy, start, goal, padded_width):
+    """:func:`trace_came`'s path as ``(n, 2)`` map cells ``[x, y]``, start first. The
+    walk back (a chain of dependent loads) is made once, keeping each step's direction;
+    the cells then follow forwards from the start by the directions' moves."""
+    directions = np.empty(came.shape[0], dtype=np.uint8)  # a path visits a cell once
+    n = 0
     cell = goal
-    for i in range(n - 1, -1, -1):
-        put_cell(cells, i, cell, padded_width)
-        if i:
-            cell -= offsets[came[cell]]
+    while cell != start:
+        d = came[cell]
+        directions[n] = d
+        n += 1
+        cell -= offsets[d]
+    cells = np.empty((n + 1, 2), dtype=np.int64)
+    put_cell(cells, 0, start, padded_width)
+    x, y = cells[0, 0], cells[0, 1]
+    for i in range(1, n + 1):
+        d = directions[n - i]
+        x += move_dx[d]
+        y += move_dy[d]
+        cells[i, 0] = x
+        cells[i, 1] = y
     return cells
 
 

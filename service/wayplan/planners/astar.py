@@ -136,7 +136,9 @@ def _grid_search_arrays(grid: PaddedGrid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _grid_output(grid: PaddedGrid, g: np.ndarray, came: np.ndarray, expanded: int) -> PlannerOutput:
-    cells = trace_came_cells(came, grid.offsets, grid.start, grid.goal, grid.width)
+    cells = trace_came_cells(
+        came, grid.offsets, grid.move_dx, grid.move_dy, grid.start, grid.goal, grid.width
+    )
     return PlannerOutput(expanded=expanded, cells=cells, cost=float(g[grid.goal]))
 
 
