@@ -9,8 +9,9 @@ free port and Zenoh on a free loopback endpoint (multicast scouting off). Groups
 
 * the long-path maps (serpentine1000, maze1000): pyastar2d in process (the
   reference), our planner call and ``Engine.plan`` in process, then the round trip
-  to the last byte of the reply over HTTP and over Zenoh, each with the default
-  JSON reply and with ``path_encoding: base64``, and ``wayplan plan --json`` as a
+  to the last byte of the reply over HTTP (a kept-alive connection, and a new one per
+  call) and over Zenoh, each with the default JSON reply and with
+  ``path_encoding: base64``, and ``wayplan plan --json`` as a
   subprocess (wall time: interpreter start, imports, kernel cache, plan, output);
 * random1000: the engine's own ``planning_time_ms - decode_ms`` against the planner
   call alone;
@@ -31,6 +32,7 @@ import http.client
 import json
 import math
 import os
+import select
 import statistics
 import subprocess
 import sys
@@ -62,6 +64,7 @@ from wayplan.settings import WayplanSettings
 
 LONG_PATH_MAPS = ("serpentine1000", "maze1000")
 ENCODINGS = ("json", "base64")
+NEW_CONNECTION = "http, new connection"
 REFERENCE = ("pyastar2d", "always")
 PLANNER = ("astar planner call", "-")
 ENGINE_NET = ("engine.plan - decode_ms", "-")
@@ -121,6 +124,7 @@ class Service:
         self.endpoint = free_endpoint() if zenoh_on else None
         self.server = HttpServer(workers, zenoh_env(self.endpoint) if zenoh_on else None)
         self.session = None
+        self._open: list[http.client.HTTPConnection] = []
         if zenoh_on:
             import zenoh
 
@@ -135,18 +139,28 @@ class Service:
     def connection(self) -> http.client.HTTPConnection:
         return http.client.HTTPConnection("127.0.0.1", self.server.port, timeout=120)
 
-    def http_case(self, body: bytes) -> Case:
-        """A fresh connection per call (connect included, about 0.1 ms on loopback): a
-        row waits many seconds between its samples, longer than the server keeps an
-        idle connection open."""
+    def http_case(self, body: bytes, *, new_connection: bool = False) -> Case:
+        """The round trip over one kept-alive connection per row, as ``HttpClient``
+        keeps one; if the server closed it while the row was idle (its keep-alive
+        timeout), that sample reconnects and counts it. ``new_connection``: a fresh
+        connection for every call instead, TCP slow start on the reply included."""
         from bench.http_bench import post_plan
 
+        kept: list[http.client.HTTPConnection] = []
+
         def run() -> bytes:
-            connection = self.connection()
-            try:
-                return post_plan(connection, body)
-            finally:
-                connection.close()
+            if new_connection:
+                connection = self.connection()
+                try:
+                    return post_plan(connection, body)
+                finally:
+                    connection.close()
+            if kept and _closed_while_idle(kept[0]):
+                kept.pop().close()
+            if not kept:
+                kept.append(self.connection())
+                self._open.append(kept[0])
+            return post_plan(kept[0], body)
 
         return Case(run, reply_outcome)
 
@@ -157,9 +171,17 @@ class Service:
         return Case(lambda: get_plan(session, body), reply_outcome)
 
     def close(self) -> None:
+        for connection in self._open:
+            connection.close()
         if self.session is not None:
             self.session.close()
         self.server.stop()
+
+
+def _closed_while_idle(connection: http.client.HTTPConnection) -> bool:
+    """An idle connection's socket is readable only when the server has closed it."""
+    sock = connection.sock
+    return sock is None or bool(select.select([sock], [], [], 0)[0])
 
 
 def cli_case(map_file: Path, bm: maps.BenchMap) -> Case:
@@ -245,6 +267,10 @@ def transport_rows(
     cases: list[tuple[str, str, Callable[[], Case]]] = []
     if service is not None:
         cases += [("http", enc, lambda enc=enc: service.http_case(body[enc])) for enc in ENCODINGS]
+        cases += [
+            (NEW_CONNECTION, enc, lambda enc=enc: service.http_case(body[enc], new_connection=True))
+            for enc in ENCODINGS
+        ]
         if service.session is not None:
             cases += [
                 ("zenoh get", enc, lambda enc=enc: service.zenoh_case(body[enc]))
