@@ -268,7 +268,7 @@ class _B64Part(Part):
         if self.quoted:
             out[0] = out[self.bound - 1] = ord('"')
         text = out[int(self.quoted) : self.bound - int(self.quoted)]
-        words = text[: text.size // 2 * 2].view(np.uint16)
+        words = text[: text.size // 8 * 8].view(np.uint64)
         b64_encode(self._data(), PAIRS16, ALPHABET, text, words)
         return self.bound
 
