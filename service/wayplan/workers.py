@@ -113,7 +113,7 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 _GLIBC_ENV = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_", "GLIBC_TUNABLES")
 
 
-def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 256 << 20) -> bool:
+def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 128 << 20) -> bool:
     """Keep what a request frees for the next one, instead of returning it to the OS.
 
     A 1000x1000 plan allocates about 50 MB of short-lived arrays (search buffers, the
@@ -121,9 +121,10 @@ def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 256 
     threshold and a heap top above its trim threshold, and the next request faults
     those pages in again: 2,000-4,000 page faults, 4-10 ms of a 35 ms plan. Here
     chunks up to ``mmap_threshold`` (glibc's maximum, 32 MiB) come from the heap, and
-    an arena keeps up to ``trim_threshold`` free at its top. Larger allocations (maps
-    of tens of millions of cells) are still mapped and unmapped each time, so what is
-    kept stays bounded. Settings an operator made through glibc's environment win;
+    an arena (one per busy thread: plan workers, reply writers) keeps up to
+    ``trim_threshold`` free at its top, a 1000x1000 plan's 50-70 MB with room to
+    spare. Larger allocations (maps of tens of millions of cells) are still mapped and
+    unmapped each time, so what is kept stays bounded. Settings an operator made through glibc's environment win;
     elsewhere than glibc, nothing changes. Returns whether the thresholds were set."""
     if not sys.platform.startswith("linux") or any(name in os.environ for name in _GLIBC_ENV):
         return False
