@@ -175,7 +175,8 @@ class _RowsPart(Part):
     def write(self, out: np.ndarray) -> int:
         row = self.row
         args = (row.decimals, row.scales, row.template, row.offsets)
-        written = write_rows(self.values, *args, out, self.row_bound, self.brackets)
+        memo = np.full((len(row.decimals), 3), np.iinfo(np.int64).min, dtype=np.int64)
+        written = write_rows(self.values, *args, out, self.row_bound, self.brackets, memo)
         assert written >= 0, "the bound is an upper bound"
         return written
 

@@ -124,8 +124,9 @@ def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 128 
     an arena (one per busy thread: plan workers, reply writers) keeps up to
     ``trim_threshold`` free at its top, a 1000x1000 plan's 50-70 MB with room to
     spare. Larger allocations (maps of tens of millions of cells) are still mapped and
-    unmapped each time, so what is kept stays bounded. Settings an operator made through glibc's environment win;
-    elsewhere than glibc, nothing changes. Returns whether the thresholds were set."""
+    unmapped each time, so what is kept stays bounded. Settings an operator made
+    through glibc's environment win; elsewhere than glibc, nothing changes. Returns
+    whether the thresholds were set."""
     if not sys.platform.startswith("linux") or any(name in os.environ for name in _GLIBC_ENV):
         return False
     try:

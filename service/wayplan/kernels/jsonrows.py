@@ -137,9 +137,15 @@ def write_rows(
     out: np.ndarray,  # uint8, the buffer
     row_bound: int,  # most bytes one row (with its comma) can take
     brackets: bool,  # False: the rows alone, one piece of a longer array
+    memo: np.ndarray,  # (k, 3) int64 scratch, column 0 set below any scaled value
 ) -> int:
     """Write ``[row,...]`` (or ``row,...``) into ``out``; the byte count, or -1 if
-    ``out`` is too small."""
+    ``out`` is too small.
+
+    A value's text depends on its scaled integer alone, and along a path's straight
+    runs a column repeats the row before (x or y, the yaw): ``memo[j]`` keeps column
+    j's last scaled value and where its text was written, and a repeat copies those
+    bytes instead of working out the digits (a quarter of a 250k-pose path's time)."""
     n, k = values.shape
     if out.size < 2:
         return -1
@@ -161,6 +167,15 @@ def write_rows(
                 break
             d = decimals[j]
             scaled = np.int64(np.rint(values[i, j] * scales[j]))
+            if scaled == memo[j, 0]:
+                written_at = memo[j, 1]
+                size = memo[j, 2]
+                for t in range(size):
+                    out[pos + t] = out[written_at + t]
+                memo[j, 1] = pos  # the nearest copy, still in cache
+                pos += size
+                continue
+            start = pos
             # The sign without a branch (a yaw's sign is a coin toss).
             out[pos] = MINUS
             negative = scaled < 0
@@ -183,6 +198,9 @@ def write_rows(
                 while end > pos + 2 and out[end - 1] == ZERO:
                     end -= 1
                 pos = end
+            memo[j, 0] = scaled
+            memo[j, 1] = start
+            memo[j, 2] = pos - start
     if brackets:
         out[pos] = CLOSE
         pos += 1
