@@ -61,6 +61,24 @@ def test_pose_rows_are_the_micrometre_text_of_each_value(values: np.ndarray) -> 
     assert bytes(wire.json_rows(values, wire.POSE_ROW)) == b"[" + expected + b"]"
 
 
+# Few values, so that a column often repeats the row above (a straight run of a path),
+# some of them different floats with the same micrometre text.
+_REPEATING = st.sampled_from([0.0, -0.0, 1.5, -1.5, 2.0, 2.0000004, 1.999_999_6, -3.141593, 1e6])
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 60), st.just(3)), elements=_REPEATING))
+def test_a_repeated_value_is_written_as_the_first_time(values: np.ndarray) -> None:
+    """A column equal to the row before copies that row's text: the bytes must be the
+    ones worked out afresh, the cells' integers as well."""
+    expected = b",".join(
+        b'{"x":%s,"y":%s,"yaw":%s}' % tuple(micrometre_text(v) for v in row) for row in values
+    )
+    assert bytes(wire.json_rows(values, wire.POSE_ROW)) == b"[" + expected + b"]"
+    cells = np.rint(values[:, :2]).astype(np.int64)
+    assert json.loads(bytes(wire.json_rows(cells, wire.CELL_ROW))) == cells.tolist()
+
+
 @settings(max_examples=100, deadline=None)
 @given(
     arrays(
