@@ -81,7 +81,6 @@ class Graph:
     ``indices[indptr[i]:indptr[i+1]]`` with costs ``weights[...]``; ``ids[i]`` is its
     wire id. An undirected graph stores each edge both ways."""
 
-    ids: tuple[Hashable, ...]
     indptr: np.ndarray  # int64, n + 1
     indices: np.ndarray  # int64, m
     weights: np.ndarray  # float64, m
@@ -90,8 +89,14 @@ class Graph:
     index: NodeIndex
 
     @property
+    def ids(self) -> tuple[Hashable, ...]:
+        """Every node's wire id, in index order (made on request: a 200k-node graph's
+        tuple of ints would hold the GIL for about 5 ms of every plan)."""
+        return tuple(self.index.ids.tolist())
+
+    @property
     def nodes(self) -> int:
-        return len(self.ids)
+        return int(self.index.ids.size)
 
     @property
     def has_positions(self) -> bool:
@@ -134,7 +139,6 @@ class Graph:
             weights,
         )
         return cls(
-            tuple(index.ids.tolist()),
             indptr,
             indices,
             weights,

@@ -159,8 +159,8 @@ def graph_row_spans(buf, map_key, map_key_length, list_keys, list_key_lengths, k
             i = _space(buf, i + 1, end)
             while i < end and buf[i] != _RBRACE:
                 i, k = _member_key(buf, i, end, list_keys, list_key_lengths)
-                if i < 0:
-                    return False
+                if i < 0 or ((k == 0 or k == 1) and (i >= end or buf[i] != _LBRACKET)):
+                    return False  # not rows (columns: megabytes of base64 not to walk)
                 value_end = _value_end(buf, i, end)
                 if value_end < 0:
                     return False
@@ -169,7 +169,7 @@ def graph_row_spans(buf, map_key, map_key_length, list_keys, list_key_lengths, k
                     if size != kind.shape[1] or not _spells(buf, i, kind, 0, size):
                         return False
                 elif k >= 0:
-                    if spans[2 * k] >= 0 or buf[i] != _LBRACKET:
+                    if spans[2 * k] >= 0:
                         return False
                     spans[2 * k] = i
                     spans[2 * k + 1] = value_end
