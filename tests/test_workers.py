@@ -11,7 +11,12 @@ import threading
 import time
 
 from wayplan.settings import WayplanSettings
-from wayplan.workers import WorkerPool, freeze_warm_objects
+from wayplan.workers import (
+    SERVING_SWITCH_INTERVAL_S,
+    WorkerPool,
+    favour_waiting_threads,
+    freeze_warm_objects,
+)
 
 
 def thread_nice() -> int:
@@ -128,3 +133,14 @@ def test_a_serving_process_keeps_freed_memory_for_the_next_request() -> None:
 def test_the_operators_glibc_settings_win() -> None:
     kept, _ = _faults_per_plan("keep", MALLOC_TRIM_THRESHOLD_="131072")
     assert not kept
+
+
+def test_a_serving_process_hands_the_gil_over_sooner() -> None:
+    import sys
+
+    before = sys.getswitchinterval()
+    try:
+        favour_waiting_threads()
+        assert sys.getswitchinterval() == SERVING_SWITCH_INTERVAL_S < before
+    finally:
+        sys.setswitchinterval(before)  # this test process keeps Python's default

@@ -317,9 +317,10 @@ def _choices(schema: dict, prop: dict) -> str:
 def _serve(args: argparse.Namespace) -> int:
     from wayplan.server import PortUnavailable, check_zenoh_ports, serve
     from wayplan.settings import WayplanSettings
-    from wayplan.workers import keep_freed_memory
+    from wayplan.workers import favour_waiting_threads, keep_freed_memory
 
     keep_freed_memory()  # before the first allocation worth keeping
+    favour_waiting_threads()
 
     overrides: dict[str, Any] = {}
     if args.host:

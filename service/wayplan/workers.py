@@ -139,3 +139,19 @@ def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 128 
     return bool(mallopt(_M_MMAP_THRESHOLD, mmap_threshold)) and bool(
         mallopt(_M_TRIM_THRESHOLD, trim_threshold)
     )
+
+
+# How long a thread may keep the GIL while another waits for it (Python's default: 5 ms).
+SERVING_SWITCH_INTERVAL_S = 0.001
+
+
+def favour_waiting_threads(interval_s: float = SERVING_SWITCH_INTERVAL_S) -> None:
+    """Hand the GIL to a waiting thread after ``interval_s`` instead of Python's 5 ms.
+
+    The event loop gives the GIL up at every socket call and waits for it again after;
+    behind workers running Python (validating a large body, building a graph) each wait
+    can last the whole interval. With four 200k-node graph plans at once, the slowest
+    of about 70 ``/healthz`` probes took 28-91 ms over eight runs at 5 ms (three above
+    47 ms), 21-47 ms at 1 ms; single plans and command pacing measured the same either
+    way. The compiled kernels run without the GIL, so they do not pay for the switches."""
+    sys.setswitchinterval(interval_s)
