@@ -158,7 +158,7 @@ def lift_graph_rows(
         GraphEdgeColumns.model_construct(from_=src, to=dst, cost=cost),
     )
     first, second = sorted([(node_start, node_stop), (edge_start, edge_stop)])
-    raw = bytes(body) if not isinstance(body, bytes) else body
+    raw = memoryview(body).cast("B")  # slices of a view: the join is the one copy
     slim = b"".join([raw[: first[0]], b"[]", raw[first[1] : second[0]], b"[]", raw[second[1] :]])
     return slim, columns
 

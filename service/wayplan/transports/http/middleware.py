@@ -196,7 +196,7 @@ class BodyLimitMiddleware:
 
     async def _read(
         self, headers: Headers, receive: Receive, reserved: _Reservation
-    ) -> bytes | None:
+    ) -> bytes | bytearray | None:
         limit = self.max_bytes
         declared = headers.get("content-length", "")
         if declared.isdigit():
@@ -209,7 +209,9 @@ class BodyLimitMiddleware:
                 f"unsupported Content-Encoding {encoding!r}; send gzip or an uncompressed body",
                 {"loc": ["header", "Content-Encoding"]},
             )
-        chunks, size = [], 0
+        # Each chunk is appended as it comes (the buffer grows in place, mostly): joined at
+        # the end, a 12 MB body would be copied in one stretch of the event loop (3-8 ms).
+        raw, size = bytearray(), 0
         while True:
             message = await receive()
             if message["type"] == "http.disconnect":
@@ -219,11 +221,9 @@ class BodyLimitMiddleware:
             if size > limit:
                 raise PayloadTooLarge.over(size, limit)
             reserved.grow_to(size)  # a body without Content-Length is counted as it comes
-            chunks.append(chunk)
+            raw += chunk
             if not message.get("more_body", False):
                 break
-        raw = b"".join(chunks)
-        del chunks
         if encoding != "gzip":
             return raw
         # Decompressed a step at a time, each step's bytes reserved as they appear.
@@ -239,7 +239,7 @@ class BodyLimitMiddleware:
             reserved.grow_to(len(raw) + len(out) + len(piece))
             out += piece
         reserved.shrink_to(len(out))  # the compressed bytes are dropped on return
-        return bytes(out)
+        return out
 
 
 class _Reservation:

@@ -55,14 +55,18 @@ async def _step_pool(request: Request) -> WorkerPool:
     return request.app.state.step_pool
 
 
-async def _body(request: Request) -> bytes:
-    return await request.body()
+async def _body(request: Request) -> bytes | bytearray:
+    # BodyLimitMiddleware replays the whole body as one message: taken as it comes, since
+    # Starlette's request.body() joins it with a closing b"", a copy of a 12 MB body on
+    # the event loop.
+    message = await request.receive()
+    return message.get("body", b"") if message["type"] == "http.request" else b""
 
 
 EngineDep = Annotated[Engine, Depends(_engine)]
 PoolDep = Annotated[WorkerPool, Depends(_pool)]
 StepPoolDep = Annotated[WorkerPool, Depends(_step_pool)]
-RawBody = Annotated[bytes, Depends(_body)]
+RawBody = Annotated[bytes | bytearray, Depends(_body)]
 
 
 async def run_job(request: Request, pool: WorkerPool, job: Callable[[threading.Event], T]) -> T:
