@@ -4,6 +4,10 @@ Planning never runs on an event loop or a Zenoh callback thread. Kernels release
 the GIL, so threads use every core. At most ``workers + queue_length`` jobs are
 admitted at once; beyond that ``submit`` raises ``Busy`` immediately instead of
 queueing without bound.
+
+Also here, what a serving process sets once for its threads: the warm-up's objects out
+of the collector's reach, freed memory kept for the next request, and the GIL handed
+to a waiting thread sooner.
 """
 
 from __future__ import annotations
