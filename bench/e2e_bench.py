@@ -143,7 +143,7 @@ class Service:
         """The round trip over one kept-alive connection per row, as ``HttpClient``
         keeps one; if the server closed it while the row was idle (its keep-alive
         timeout), that sample reconnects and counts it. ``new_connection``: a fresh
-        connection for every call instead, TCP slow start on the reply included."""
+        connection for every call instead, whose TCP windows start small."""
         from bench.http_bench import post_plan
 
         kept: list[http.client.HTTPConnection] = []
